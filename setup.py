@@ -1,0 +1,37 @@
+import os
+
+from setuptools import find_packages, setup
+
+with open(os.path.join("sb3_marl", "version.txt")) as file_handler:
+    __version__ = file_handler.read().strip()
+
+with open("README.md", encoding="utf-8") as file_handler:
+    long_description = file_handler.read()
+
+setup(
+    name="sb3_marl",
+    packages=find_packages(exclude=("tests", "tests.*", "benchmarks", "examples")),
+    package_data={"sb3_marl": ["py.typed", "version.txt"]},
+    install_requires=[
+        # A range, never a pin: SB3 needs torch>=2.8; install the CPU wheel first to avoid a CUDA build.
+        "torch>=2.8,<3",
+        "stable-baselines3>=2.7,<3",
+        "gymnasium>=1.0,<2",
+        "pettingzoo>=1.25,<2",
+        "supersuit>=3.9,<4",
+        "mpe2>=1.0,<2",
+        "numpy>=1.24",
+    ],
+    extras_require={
+        "tests": ["pytest", "pytest-timeout", "ruff", "tensorboard", "tqdm", "rich"],
+        "zoo": ["rl_zoo3>=2.7", "optuna", "pyyaml"],
+        "plots": ["matplotlib", "pandas"],
+        "extra": ["tensorboard", "tqdm", "rich"],
+    },
+    description="Multi-agent off-policy continuous-control RL (MADDPG, MADDPG-L, IDDPG, ...) "
+    "for PettingZoo, built on Stable-Baselines3.",
+    long_description=long_description,
+    long_description_content_type="text/markdown",
+    python_requires=">=3.10",
+    version=__version__,
+)
