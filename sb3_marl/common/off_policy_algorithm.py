@@ -1,0 +1,395 @@
+"""The base of the multi-agent off-policy algorithms: SB3's ``OffPolicyAlgorithm`` over a multi-agent VecEnv."""
+
+from copy import deepcopy
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
+from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_collect_more_steps, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_marl.common.buffers import MultiAgentReplayBuffer
+from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
+
+SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
+
+
+class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
+    """
+    The base of multi-agent off-policy algorithms with deterministic actors (MADDPG and its family).
+
+    The env is a PettingZoo ``ParallelEnv`` (or a factory of one, or a SuperSuit vec env of one), seen as a
+    :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv` with a slot per (env copy, agent). A timestep is one
+    step of one env copy (all agents act once), so ``learn(2_000_000)`` means 2M environment steps.
+
+    :param policy: the policy model to use ("MlpPolicy", ...)
+    :param env: the env to learn from (None when loading a model)
+    :param learning_rate: actor learning rate, a float or a schedule of the progress remaining (1 to 0)
+    :param critic_learning_rate: critic learning rate, a float or a schedule
+    :param buffer_size: size of the replay buffer, in joint transitions
+    :param learning_starts: how many env steps of uniformly random actions to collect before learning starts
+    :param batch_size: minibatch size of each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1)
+    :param gamma: the discount factor
+    :param train_freq: update the model every ``train_freq`` steps (of all env copies), or ``(n, "episode")``
+    :param gradient_steps: gradient steps after each rollout (-1: as many as env steps collected)
+    :param epsilon: probability that an agent takes a uniformly random action instead of its policy's (per agent
+        and step, after ``learning_starts``)
+    :param noise_rate: standard deviation of the Gaussian noise added to the policy's actions, in units of half
+        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high])
+    :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot)
+    :param replay_buffer_class: replay buffer class (a :class:`MultiAgentReplayBuffer` subclass)
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer
+    :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)
+    :param stats_window_size: number of episodes that the rollout statistics average over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param verbose: 0 no output, 1 info, 2 debug
+    :param device: PyTorch device
+    :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
+    :param _init_setup_model: whether to build the networks at creation
+    """
+
+    policy: MultiAgentPolicy
+    replay_buffer: MultiAgentReplayBuffer
+    env: MultiAgentVecEnv
+    #: critic input mode of the algorithm (see :class:`~sb3_marl.common.policies.MultiAgentCritic`)
+    critic_mode: ClassVar[str] = "joint"
+    #: Q-functions per agent
+    n_critics: ClassVar[int] = 1
+
+    def __init__(
+        self,
+        policy: str | type[BasePolicy],
+        env: GymEnv | Any,
+        learning_rate: float | Schedule = 1e-3,
+        critic_learning_rate: float | Schedule = 1e-2,
+        buffer_size: int = 500_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.01,
+        gamma: float = 0.95,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        epsilon: float = 0.1,
+        noise_rate: float = 0.1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: th.device | str = "auto",
+        seed: int | None = None,
+        _init_setup_model: bool = True,
+    ):
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}.")
+        if noise_rate < 0.0:
+            raise ValueError(f"noise_rate must be non-negative, got {noise_rate}.")
+        if replay_buffer_class is not None and not issubclass(replay_buffer_class, MultiAgentReplayBuffer):
+            raise TypeError(
+                f"replay_buffer_class must be a MultiAgentReplayBuffer subclass, got {replay_buffer_class.__name__}."
+            )
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            support_multi_env=True,
+            monitor_wrapper=False,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=(spaces.Box,),
+        )
+        self.critic_learning_rate = critic_learning_rate
+        self.epsilon = epsilon
+        self.noise_rate = noise_rate
+        self._last_state: np.ndarray | None = None
+        # Read off the env; a loaded model overwrites it with the saved one and `_setup_model` compares the two.
+        self.agent_layout: AgentLayout | None = self.env.layout if self.env is not None else None
+        if _init_setup_model:
+            self._setup_model()
+
+    # --- env -------------------------------------------------------------------------------------------
+    @staticmethod
+    def _wrap_env(env: GymEnv | Any, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        """Every env the algorithm is given (at creation, ``set_env`` and ``load``) becomes a multi-agent VecEnv."""
+        return BaseAlgorithm._wrap_env(to_multiagent_vec_env(env), verbose, monitor_wrapper=False)
+
+    def _check_layout(self, env: MultiAgentVecEnv) -> None:
+        if self.agent_layout is not None and env.layout != self.agent_layout:
+            raise ValueError(
+                f"The env has {env.layout.describe()}, but the model was built for {self.agent_layout.describe()}. "
+                "Use an env with the same agents and spaces, or train a new model."
+            )
+
+    def set_env(self, env: GymEnv | Any, force_reset: bool = True) -> None:
+        """
+        Set a new env of the same agents and spaces (checked), with the same number of copies.
+
+        :param env: the env (any form the constructor accepts)
+        :param force_reset: reset the env before training
+        """
+        venv = self._wrap_env(env, self.verbose)
+        assert isinstance(venv, MultiAgentVecEnv)
+        self._check_layout(venv)
+        super().set_env(venv, force_reset=force_reset)
+        if force_reset:
+            self._last_state = None
+
+    # --- model -----------------------------------------------------------------------------------------
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
+        self.set_random_seed(self.seed)
+        if self.env is not None:
+            self._check_layout(self.env)
+        assert self.agent_layout is not None, "A model needs an env or a saved agent layout"
+        n_copies = self.n_envs // self.agent_layout.n_agents
+        if self.replay_buffer is None:
+            buffer_class = self.replay_buffer_class or MultiAgentReplayBuffer
+            self.replay_buffer = buffer_class(
+                self.buffer_size,
+                self.observation_space,
+                self.action_space,
+                layout=self.agent_layout,
+                device=self.device,
+                n_envs=n_copies,
+                **self.replay_buffer_kwargs,
+            )
+        self.policy = self.policy_class(
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            layout=self.agent_layout,
+            critic_mode=self.critic_mode,
+            critic_lr_schedule=self.critic_lr_schedule,
+            n_critics=self.n_critics,
+            **self.policy_kwargs,
+        )
+        self.policy = self.policy.to(self.device)
+        self._convert_train_freq()
+        self._create_aliases()
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.actor_target = self.policy.actor_target
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "actor.optimizer", "critic.optimizer"], []
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actor", "critic", "actor_target", "critic_target", "_last_state"]
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """Actor and critic follow their own schedules (``learning_rate`` and ``critic_learning_rate``)."""
+        progress = self._current_progress_remaining
+        actor_lr, critic_lr = self.lr_schedule(progress), self.critic_lr_schedule(progress)
+        self.logger.record("train/learning_rate", actor_lr)
+        self.logger.record("train/critic_learning_rate", critic_lr)
+        update_learning_rate(self.actor.optimizer, actor_lr)
+        update_learning_rate(self.critic.optimizer, critic_lr)
+
+    @property
+    def n_copies(self) -> int:
+        """Number of env copies (the VecEnv has a slot per copy and agent)."""
+        assert self.agent_layout is not None
+        return self.n_envs // self.agent_layout.n_agents
+
+    # --- acting ----------------------------------------------------------------------------------------
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray | dict[str, np.ndarray], tuple[np.ndarray, ...] | None]:
+        """
+        The agents' actions, without exploration noise.
+
+        :param observation: the VecEnv's observations, (n_copies * n_agents, obs_dim), or one ``{agent: obs}``
+            dict as a PettingZoo ``ParallelEnv`` returns it
+        :param state: the policy state (sequence policies), None for MLP policies
+        :param episode_start: where an episode starts (resets the state of sequence policies)
+        :param deterministic: unused: the policies are deterministic
+        :return: the actions (per slot, or a dict for a dict) and the next state
+        """
+        return self.policy.predict(observation, state, episode_start, deterministic)
+
+    def _sample_action(
+        self,
+        learning_starts: int,
+        action_noise: ActionNoise | None = None,
+        n_envs: int = 1,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Exploration as in the paper's code base: uniformly random actions before ``learning_starts``; then per
+        agent, with probability ``epsilon`` a uniformly random action, else the policy's action plus Gaussian
+        noise (``noise_rate``) and the optional SB3 ``action_noise``, clipped.
+
+        :return: actions for ``env.step`` (per slot, env units) and scaled actions for the buffer
+            (n_copies, n_agents, act_dim)
+        """
+        lay = self.agent_layout
+        assert lay is not None and self._last_obs is not None
+        shape = (self.n_copies, lay.n_agents, lay.max_act_dim)
+        if self.num_timesteps < learning_starts:
+            scaled = np.random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+        else:
+            scaled = self.policy.scaled_actions(self._last_obs)
+            if self.noise_rate > 0:
+                scaled = scaled + self.noise_rate * np.random.randn(*shape).astype(np.float32)
+            if action_noise is not None:
+                scaled = scaled + np.asarray(action_noise(), dtype=np.float32).reshape(shape)
+            scaled = np.clip(scaled, -1.0, 1.0)
+            if self.epsilon > 0:
+                explore = np.random.rand(*shape[:2]) < self.epsilon
+                if explore.any():
+                    scaled[explore] = np.random.uniform(-1.0, 1.0, size=(int(explore.sum()), shape[2]))
+        scaled *= self.policy.action_mask
+        actions = self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim)
+        return actions.astype(np.float32), scaled
+
+    # --- rollouts --------------------------------------------------------------------------------------
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        reset = reset_num_timesteps or self._last_obs is None
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        if reset or self._last_state is None:
+            self._last_state = self.env.get_state()
+        return total_timesteps, callback
+
+    def _store_transition(  # type: ignore[override]
+        self,
+        replay_buffer: MultiAgentReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Store the joint transition, with terminal observations and states where an episode ended."""
+        next_obs = deepcopy(new_obs)
+        new_state = self.env.get_state()
+        next_state = new_state.copy()
+        n_agents = self.env.n_agents
+        for slot in np.flatnonzero(dones):
+            info = infos[slot]
+            if info.get("terminal_observation") is not None:
+                next_obs[slot] = info["terminal_observation"]
+            if info.get("terminal_state") is not None:
+                next_state[slot // n_agents] = info["terminal_state"]
+        replay_buffer.add(
+            self._last_obs, next_obs, buffer_action, reward, dones, infos, state=self._last_state, next_state=next_state
+        )
+        self._last_obs = new_obs
+        self._last_state = new_state
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        """One episode record per env copy (every slot of a copy carries the same one)."""
+        assert self.ep_info_buffer is not None and self.ep_success_buffer is not None
+        n_agents = self.env.n_agents
+        for copy in range(self.env.n_copies):
+            info = infos[copy * n_agents]
+            if info.get("episode") is not None:
+                self.ep_info_buffer.append(info["episode"])
+            if info.get("is_success") is not None and dones is not None and dones[copy * n_agents]:
+                self.ep_success_buffer.append(info["is_success"])
+
+    def dump_logs(self) -> None:
+        """SB3's logs (``rollout/ep_rew_mean`` is the team return) plus each agent's mean episode return."""
+        assert self.ep_info_buffer is not None
+        if len(self.ep_info_buffer) > 0 and "agent_returns" in self.ep_info_buffer[0]:
+            for agent in self.ep_info_buffer[0]["agent_returns"]:
+                self.logger.record(
+                    f"rollout/ep_rew_mean_{agent}", safe_mean([ep["agent_returns"][agent] for ep in self.ep_info_buffer])
+                )
+        super().dump_logs()
+
+    def collect_rollouts(  # type: ignore[override]
+        self,
+        env: MultiAgentVecEnv,
+        callback: BaseCallback,
+        train_freq: TrainFreq,
+        replay_buffer: MultiAgentReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
+        """
+        Collect joint transitions into the replay buffer, as SB3's ``collect_rollouts`` but counting one
+        timestep per step of each env copy and one episode per finished copy.
+
+        :param env: the multi-agent VecEnv
+        :param callback: called at each step
+        :param train_freq: how much experience to collect (steps of all copies, or episodes)
+        :param replay_buffer: the buffer to fill
+        :param action_noise: the SB3 action noise, if any
+        :param learning_starts: env steps of random actions before the policy acts
+        :param log_interval: log every ``log_interval`` episodes
+        :return: the rollout summary
+        """
+        self.policy.set_training_mode(False)
+        num_collected_steps, num_collected_episodes = 0, 0
+        n_copies, n_agents = env.n_copies, env.n_agents
+        callback.on_rollout_start()
+        continue_training = True
+        while should_collect_more_steps(train_freq, num_collected_steps, num_collected_episodes):
+            actions, buffer_actions = self._sample_action(learning_starts, action_noise, env.num_envs)
+            new_obs, rewards, dones, infos = env.step(actions)
+            self.num_timesteps += n_copies
+            num_collected_steps += 1
+
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return RolloutReturn(num_collected_steps * n_copies, num_collected_episodes, continue_training=False)
+
+            self._update_info_buffer(infos, dones)
+            self._store_transition(replay_buffer, buffer_actions, new_obs, rewards, dones, infos)
+            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
+            self._on_step()
+
+            for copy in range(n_copies):
+                if dones[copy * n_agents]:
+                    num_collected_episodes += 1
+                    self._episode_num += 1
+                    if action_noise is not None:
+                        slots = list(range(copy * n_agents, (copy + 1) * n_agents))
+                        action_noise.reset(**(dict(indices=slots) if env.num_envs > 1 else {}))
+                    if log_interval is not None and self._episode_num % log_interval == 0:
+                        self.dump_logs()
+        callback.on_rollout_end()
+        return RolloutReturn(num_collected_steps * n_copies, num_collected_episodes, continue_training)

@@ -1,0 +1,290 @@
+"""All agents' actors and critics in one policy, batched over agents."""
+
+import copy
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_marl.common.torch_layers import AgentCriticInput, AgentMlp
+from sb3_marl.common.vec_env import AgentLayout
+
+CRITIC_MODES = ("joint", "own", "local")
+
+
+class MultiAgentActor(nn.Module):
+    """
+    The deterministic actors of all agents: ``(n_agents, batch, obs_dim) -> (n_agents, batch, act_dim)`` in
+    [-1, 1]; padded action entries (agents with fewer actions than the largest) are always 0.
+
+    :param layout: the agents' sizes
+    :param net_arch: hidden layer sizes
+    :param activation_fn: activation function
+    """
+
+    def __init__(self, layout: AgentLayout, net_arch: list[int], activation_fn: type[nn.Module]):
+        super().__init__()
+        self.mlp = AgentMlp(layout.n_agents, layout.max_obs_dim, layout.max_act_dim, net_arch, activation_fn, True)
+        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return self.mlp(obs) * self.action_mask
+
+
+class MultiAgentCritic(nn.Module):
+    """
+    ``n_critics`` Q-functions per agent, all in one call. The critic input is a mode:
+
+    - ``"joint"``: Q_a(s, u_1..u_n) (MADDPG)
+    - ``"own"``: Q_a(s, u_a) (MADDPG-L)
+    - ``"local"``: Q_a(o_a, u_a) (IDDPG)
+
+    :param layout: the agents' sizes
+    :param mode: the critic input mode
+    :param net_arch: hidden layer sizes
+    :param activation_fn: activation function
+    :param n_critics: Q-functions per agent (2 for twin critics)
+    """
+
+    def __init__(
+        self,
+        layout: AgentLayout,
+        mode: str,
+        net_arch: list[int],
+        activation_fn: type[nn.Module],
+        n_critics: int = 1,
+    ):
+        super().__init__()
+        if mode not in CRITIC_MODES:
+            raise ValueError(f"Unknown critic mode {mode!r}; expected one of {CRITIC_MODES}.")
+        self.mode, self.n_critics = mode, n_critics
+        n, a, s, o = layout.n_agents, layout.max_act_dim, layout.state_dim, layout.max_obs_dim
+        self.n_agents, self.act_dim, self.state_dim = n, a, s
+        groups = n_critics * n
+        shared_dim, own_dim = {"joint": (s + n * a, 0), "own": (s, a), "local": (0, o + a)}[mode]
+        first_out = net_arch[0] if net_arch else 1
+        self.input_layer = AgentCriticInput(groups, shared_dim, own_dim, first_out)
+        self.body = AgentMlp(groups, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
+        self.activation = activation_fn()
+        # Critic g belongs to agent g % n_agents; in "joint" mode it reads that agent's action at this offset.
+        self.register_buffer("group_agent", th.arange(groups) % n, persistent=False)
+
+    def _own_action_weight(self) -> th.Tensor:
+        """(groups, act_dim, out): the rows of the joint-mode input weight that read each critic's own action."""
+        weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, groups, out)
+        weight = weight.view(self.n_agents, self.act_dim, *weight.shape[1:])
+        groups = th.arange(weight.shape[2], device=weight.device)
+        return weight[self.group_agent, :, groups, :]
+
+    def forward(
+        self,
+        obs: th.Tensor,
+        state: th.Tensor,
+        actions: th.Tensor,
+        policy_actions: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """
+        :param obs: (n_agents, batch, obs_dim)
+        :param state: (batch, state_dim)
+        :param actions: (n_agents, batch, act_dim), the joint action (from the buffer or target policies)
+        :param policy_actions: (n_agents, batch, act_dim) or None. If given, critic a evaluates agent a's action
+            ``policy_actions[a]`` with the other agents' actions from ``actions`` (the MADDPG actor step)
+        :return: (n_critics, n_agents, batch)
+        """
+        n_critics, batch = self.n_critics, state.shape[0]
+        if self.mode == "joint":
+            joint = th.cat([state, actions.transpose(0, 1).reshape(batch, -1)], dim=1)
+            hidden = self.input_layer(joint, None)
+            if policy_actions is not None:
+                # Replace each critic's own entry of the joint action: W (u with u_a -> pi_a) = W u + W_a (pi_a - u_a).
+                delta = (policy_actions - actions).repeat(n_critics, 1, 1)
+                hidden = th.baddbmm(hidden, delta, self._own_action_weight())
+        else:
+            own_actions = actions if policy_actions is None else policy_actions
+            if self.mode == "own":
+                hidden = self.input_layer(state, own_actions.repeat(n_critics, 1, 1))
+            else:
+                hidden = self.input_layer(None, th.cat([obs, own_actions], dim=2).repeat(n_critics, 1, 1))
+        if self.body is not None:
+            hidden = self.body(self.activation(hidden))
+        return hidden.view(n_critics, self.n_agents, batch)
+
+
+class MultiAgentPolicy(BasePolicy):
+    """
+    The actors and critics (and their targets) of all agents, as TD3's policy holds them for one agent.
+
+    :param observation_space: the VecEnv's (padded) observation space
+    :param action_space: the VecEnv's (padded) action space
+    :param lr_schedule: actor learning rate schedule
+    :param layout: the agents' sizes and action bounds
+    :param critic_mode: ``"joint"``, ``"own"`` or ``"local"`` (see :class:`MultiAgentCritic`)
+    :param critic_lr_schedule: critic learning rate schedule (defaults to ``lr_schedule``)
+    :param net_arch: hidden layers, a list for both or ``dict(pi=[...], qf=[...])``
+    :param activation_fn: activation function
+    :param n_critics: Q-functions per agent
+    :param optimizer_class: optimizer class, shared by actors and critics
+    :param optimizer_kwargs: extra optimizer arguments
+    """
+
+    actor: MultiAgentActor
+    actor_target: MultiAgentActor
+    critic: MultiAgentCritic
+    critic_target: MultiAgentCritic
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        layout: AgentLayout,
+        critic_mode: str = "joint",
+        critic_lr_schedule: Schedule | None = None,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        n_critics: int = 1,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            squash_output=True,
+            normalize_images=False,
+        )
+        if net_arch is None:
+            net_arch = [64, 64]
+        if isinstance(net_arch, dict):
+            actor_arch, critic_arch = list(net_arch.get("pi", [64, 64])), list(net_arch.get("qf", [64, 64]))
+        else:
+            actor_arch, critic_arch = list(net_arch), list(net_arch)
+        self.net_arch = net_arch
+        self.layout = layout
+        self.critic_mode = critic_mode
+        self.activation_fn = activation_fn
+        self.n_critics = n_critics
+        low, high = layout.padded_bounds()
+        self.register_buffer("action_low", th.as_tensor(low), persistent=False)
+        self.register_buffer("action_high", th.as_tensor(high), persistent=False)
+        self._np_low, self._np_high = low, high
+        #: (n_agents, act_dim): 1 on real action entries, 0 on padding
+        self.action_mask = layout.action_mask()
+
+        self.actor = MultiAgentActor(layout, actor_arch, activation_fn)
+        self.critic = MultiAgentCritic(layout, critic_mode, critic_arch, activation_fn, n_critics)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        for target in (self.actor_target, self.critic_target):
+            target.requires_grad_(False)
+            target.train(False)
+        critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
+        self.actor.optimizer = self.optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                layout=self.layout,
+                critic_mode=self.critic_mode,
+                net_arch=self.net_arch,
+                activation_fn=self.activation_fn,
+                n_critics=self.n_critics,
+                optimizer_class=self.optimizer_class,
+                optimizer_kwargs=self.optimizer_kwargs,
+            )
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.actor.train(mode)
+        self.critic.train(mode)
+        self.training = mode
+
+    def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
+        return self._predict(obs, deterministic)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        """
+        :param observation: (n_agents, batch, obs_dim)
+        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim)
+        """
+        return self.actor(observation)
+
+    # --- numpy boundary ----------------------------------------------------------------------------------
+    def scaled_actions(self, observation: np.ndarray) -> np.ndarray:
+        """
+        The actors' actions in [-1, 1] for VecEnv observations.
+
+        :param observation: (n_copies * n_agents, obs_dim) or (n_copies, n_agents, obs_dim)
+        :return: (n_copies, n_agents, act_dim)
+        """
+        n_agents = self.layout.n_agents
+        obs = th.as_tensor(observation, dtype=th.float32, device=self.device)
+        obs = obs.reshape(-1, n_agents, obs.shape[-1])
+        with th.no_grad():
+            actions = self.actor(obs.transpose(0, 1))  # (n_agents, n_copies, act_dim)
+        return actions.transpose(0, 1).cpu().numpy()
+
+    def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
+        """
+        Map actions from [-1, 1] to each agent's own bounds.
+
+        :param scaled_action: (..., n_agents, act_dim)
+        :return: actions in the env's units, same shape
+        """
+        return self._np_low + 0.5 * (scaled_action + 1.0) * (self._np_high - self._np_low)
+
+    def scale_action(self, action: np.ndarray) -> np.ndarray:
+        """
+        Map actions from each agent's own bounds to [-1, 1].
+
+        :param action: (..., n_agents, act_dim)
+        :return: scaled actions, same shape
+        """
+        return 2.0 * (action - self._np_low) / (self._np_high - self._np_low) - 1.0
+
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray | dict[str, np.ndarray], tuple[np.ndarray, ...] | None]:
+        """
+        Actions of all agents (deterministic policies: ``deterministic`` changes nothing here; the
+        exploration noise is the algorithm's, during training).
+
+        :param observation: the VecEnv's observations, (n_copies * n_agents, obs_dim), or one copy's
+            ``{agent: obs}`` dict as a PettingZoo ``ParallelEnv`` returns it
+        :param state: unused by MLP policies (returned as is)
+        :param episode_start: unused by MLP policies
+        :param deterministic: unused (the policies are deterministic)
+        :return: actions in the env's units, shaped like the observations (a dict for a dict), and the state
+        """
+        self.set_training_mode(False)
+        lay = self.layout
+        if isinstance(observation, dict):
+            missing = [agent for agent in lay.agents if agent not in observation]
+            if missing:
+                raise ValueError(f"The observation dict lacks agents {missing}; it needs one entry per agent {lay.agents}.")
+            padded = np.zeros((1, lay.n_agents, lay.max_obs_dim), dtype=np.float32)
+            for a, agent in enumerate(lay.agents):
+                value = np.asarray(observation[agent], dtype=np.float32).ravel()
+                padded[0, a, : value.shape[0]] = value
+            actions = self.unscale_action(self.scaled_actions(padded))[0]
+            return {agent: actions[a, :dim] for a, (agent, dim) in enumerate(zip(lay.agents, lay.act_dims, strict=True))}, state
+        obs = np.asarray(observation)
+        if obs.shape[-1] != lay.max_obs_dim or obs.size % (lay.n_agents * lay.max_obs_dim) != 0:
+            raise ValueError(
+                f"Observation of shape {obs.shape} does not fit {lay.n_agents} agents with observations of size "
+                f"{lay.max_obs_dim}: pass the VecEnv's observations, shaped (n_copies * n_agents, obs_dim)."
+            )
+        actions = self.unscale_action(self.scaled_actions(obs))
+        return actions.reshape(-1, lay.max_act_dim).astype(np.float32), state

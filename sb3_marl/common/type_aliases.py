@@ -1,0 +1,25 @@
+"""Common types."""
+
+from typing import NamedTuple
+
+import torch as th
+
+
+class MultiAgentReplayBufferSamples(NamedTuple):
+    """
+    A batch of joint transitions, agent-major so that agent-batched networks read it without a transpose.
+
+    - observations, next_observations: (n_agents, batch, obs_dim)
+    - actions: (n_agents, batch, act_dim), scaled to [-1, 1]
+    - states, next_states: (batch, state_dim)
+    - dones: (n_agents, batch), 1 where the agent's episode terminated (not where it was truncated)
+    - rewards: (n_agents, batch)
+    """
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    states: th.Tensor
+    next_states: th.Tensor
+    dones: th.Tensor
+    rewards: th.Tensor

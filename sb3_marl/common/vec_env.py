@@ -1,0 +1,411 @@
+"""The multi-agent VecEnv contract: PettingZoo parallel envs seen as one SB3 ``VecEnv``.
+
+Slots are (copy, agent) pairs in SuperSuit's order, ``slot = copy * n_agents + agent``, so the arrays
+``predict`` takes and ``step`` returns are the ones a SuperSuit user already has. On top of what
+SuperSuit's ``pettingzoo_env_to_vec_env_v1`` gives, this adapter provides ``seed()``, time-limit
+truncation (``TimeLimit.truncated`` in the infos: bootstrap through it), the global ``state()`` of each
+copy, the agents' names and their true (unpadded) observation and action sizes.
+"""
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cloudpickle
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv, ParallelEnv
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+ParallelEnvFactory = Callable[[], ParallelEnv]
+
+
+@dataclass(frozen=True)
+class AgentLayout:
+    """
+    What the networks and the buffer need to know about the agents of an env.
+    Plain tuples only, so that it pickles with the model and compares with ``==``.
+
+    :param agents: agent names, in the env's ``possible_agents`` order
+    :param obs_dims: true observation size of each agent (observations are zero-padded to the largest)
+    :param act_dims: true action size of each agent (actions are padded to the largest)
+    :param act_low: lower action bound of each agent, one tuple of ``act_dims[a]`` floats per agent
+    :param act_high: upper action bound of each agent
+    :param state_dim: size of the global state
+    :param has_state: whether the state is the env's ``state()`` (else: the joint observation)
+    """
+
+    agents: tuple[str, ...]
+    obs_dims: tuple[int, ...]
+    act_dims: tuple[int, ...]
+    act_low: tuple[tuple[float, ...], ...]
+    act_high: tuple[tuple[float, ...], ...]
+    state_dim: int
+    has_state: bool
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    @property
+    def max_obs_dim(self) -> int:
+        return max(self.obs_dims)
+
+    @property
+    def max_act_dim(self) -> int:
+        return max(self.act_dims)
+
+    def padded_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :return: action bounds shaped (n_agents, max_act_dim); padded entries are [-1, 1]
+        """
+        low = -np.ones((self.n_agents, self.max_act_dim), dtype=np.float32)
+        high = np.ones((self.n_agents, self.max_act_dim), dtype=np.float32)
+        for a, (lo, hi) in enumerate(zip(self.act_low, self.act_high, strict=True)):
+            low[a, : len(lo)] = lo
+            high[a, : len(hi)] = hi
+        return low, high
+
+    def action_mask(self) -> np.ndarray:
+        """
+        :return: (n_agents, max_act_dim) with 1 on each agent's real action entries, 0 on padding
+        """
+        mask = np.zeros((self.n_agents, self.max_act_dim), dtype=np.float32)
+        for a, dim in enumerate(self.act_dims):
+            mask[a, :dim] = 1.0
+        return mask
+
+    def describe(self) -> str:
+        return (
+            f"{self.n_agents} agents {list(self.agents)}, observation sizes {list(self.obs_dims)}, "
+            f"action sizes {list(self.act_dims)}, state size {self.state_dim}"
+        )
+
+    @classmethod
+    def from_env(cls, env: ParallelEnv) -> "AgentLayout":
+        """
+        Read the layout off a parallel env (reset it first: some envs build their spaces lazily).
+
+        :param env: a PettingZoo parallel env, already reset
+        :return: the layout
+        """
+        agents = tuple(env.possible_agents)
+        obs_dims, act_dims, act_low, act_high = [], [], [], []
+        for agent in agents:
+            obs_space = env.observation_space(agent)
+            act_space = env.action_space(agent)
+            if not isinstance(act_space, spaces.Box):
+                raise TypeError(
+                    f"Agent {agent!r} has action space {act_space}; these algorithms need continuous Box actions. "
+                    "Use the env's continuous version (for MPE: `continuous_actions=True`)."
+                )
+            if not isinstance(obs_space, spaces.Box):
+                raise TypeError(
+                    f"Agent {agent!r} has observation space {obs_space}; a flat Box is needed (Dict and Tuple "
+                    "observations are not supported). Flatten it first, e.g. with "
+                    "`supersuit.flatten_v0` or `gymnasium.spaces.flatten`."
+                )
+            if len(obs_space.shape) != 1 or len(act_space.shape) != 1:
+                raise TypeError(
+                    f"Agent {agent!r} has observation shape {obs_space.shape} and action shape {act_space.shape}; "
+                    "1-D Box spaces are needed. Flatten them first (e.g. `supersuit.flatten_v0`)."
+                )
+            if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
+                raise ValueError(f"Agent {agent!r} has unbounded actions {act_space}; finite bounds are needed.")
+            obs_dims.append(int(obs_space.shape[0]))
+            act_dims.append(int(act_space.shape[0]))
+            act_low.append(tuple(float(x) for x in act_space.low))
+            act_high.append(tuple(float(x) for x in act_space.high))
+        state = _env_state(env)
+        has_state = state is not None
+        state_dim = int(np.prod(state.shape)) if state is not None else int(sum(obs_dims))
+        return cls(agents, tuple(obs_dims), tuple(act_dims), tuple(act_low), tuple(act_high), state_dim, has_state)
+
+
+def _env_state(env: ParallelEnv) -> np.ndarray | None:
+    """The env's global ``state()``, or None where the env does not provide one."""
+    try:
+        return np.asarray(env.state(), dtype=np.float32).ravel()
+    except (NotImplementedError, AttributeError):
+        return None
+
+
+class MultiAgentVecEnv(VecEnv):
+    """
+    Several copies of a PettingZoo ``ParallelEnv`` as one SB3 ``VecEnv`` with a slot per (copy, agent).
+
+    Each copy resets automatically once all its agents are done; the last observation of the episode is in
+    ``infos[slot]["terminal_observation"]`` and the last global state in ``infos[slot]["terminal_state"]``.
+    ``infos[slot]["TimeLimit.truncated"]`` is true where the agent was cut off by the time limit rather than
+    terminated. At the end of an episode every slot of the copy gets the Monitor-style
+    ``infos[slot]["episode"] = {"r": team return, "l": length, "t": seconds, "agent_returns": {...}}``
+    (the team return is the sum over agents), so SB3's ``evaluate_policy`` and ``EvalCallback`` read it
+    as they read a ``Monitor``'s.
+
+    :param env_fns: one factory per copy, each returning a PettingZoo ``ParallelEnv``
+    """
+
+    def __init__(self, env_fns: Sequence[ParallelEnvFactory]):
+        if len(env_fns) == 0:
+            raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
+        self.envs: list[ParallelEnv] = [_check_parallel_env(fn()) for fn in env_fns]
+        first = self.envs[0]
+        first.reset()
+        self.layout = AgentLayout.from_env(first)
+        for i, env in enumerate(self.envs[1:], start=1):
+            env.reset()
+            other = AgentLayout.from_env(env)
+            if other != self.layout:
+                raise ValueError(f"Env copy {i} has {other.describe()}, but copy 0 has {self.layout.describe()}.")
+        lay = self.layout
+        self.n_copies = len(self.envs)
+        self.n_agents = lay.n_agents
+        self.agents = lay.agents
+        low, high = lay.padded_bounds()
+        observation_space = _padded_obs_space(first, lay)
+        action_space = spaces.Box(low=low.min(axis=0), high=high.max(axis=0), dtype=np.float32)
+        super().__init__(self.n_copies * self.n_agents, observation_space, action_space)
+        self._copy_seeds: list[int | None] = [None] * self.n_copies
+        self._obs = np.zeros((self.n_copies, self.n_agents, lay.max_obs_dim), dtype=np.float32)
+        self._states = np.zeros((self.n_copies, lay.state_dim), dtype=np.float32)
+        self._ep_returns = np.zeros((self.n_copies, self.n_agents), dtype=np.float64)
+        self._ep_lengths = np.zeros(self.n_copies, dtype=np.int64)
+        self._ep_starts = np.full(self.n_copies, time.time())
+        self._actions: np.ndarray | None = None
+        self.render_mode = getattr(first, "render_mode", None)
+
+    # --- helpers -------------------------------------------------------------------------------------
+    def _write_obs(self, copy: int, obs: dict[str, np.ndarray]) -> None:
+        for a, agent in enumerate(self.agents):
+            if agent in obs:  # an env may omit agents in its last step: keep their previous observation
+                value = np.asarray(obs[agent], dtype=np.float32).ravel()
+                self._obs[copy, a, : value.shape[0]] = value
+
+    def _read_state(self, copy: int) -> np.ndarray:
+        if self.layout.has_state:
+            return np.asarray(self.envs[copy].state(), dtype=np.float32).ravel()
+        lay = self.layout
+        return np.concatenate([self._obs[copy, a, : lay.obs_dims[a]] for a in range(self.n_agents)])
+
+    def _reset_copy(self, copy: int) -> None:
+        seed = self._copy_seeds[copy]
+        obs, _ = self.envs[copy].reset(seed=seed, options=self._options[copy * self.n_agents] or None)
+        self._write_obs(copy, obs)
+        self._states[copy] = self._read_state(copy)
+        self._ep_returns[copy] = 0.0
+        self._ep_lengths[copy] = 0
+        self._ep_starts[copy] = time.time()
+
+    # --- VecEnv API ----------------------------------------------------------------------------------
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """
+        Seed each copy at its next reset with ``seed + copy``; the agents of one copy share its seed.
+
+        :param seed: the base seed (random if None)
+        :return: the seed of each slot
+        """
+        if seed is None:
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+        self._copy_seeds = [seed + c for c in range(self.n_copies)]
+        for c, env in enumerate(self.envs):
+            for a, agent in enumerate(self.agents):
+                env.action_space(agent).seed(seed + c * self.n_agents + a)
+        self._seeds = [self._copy_seeds[slot // self.n_agents] for slot in range(self.num_envs)]
+        return self._seeds
+
+    def reset(self) -> np.ndarray:
+        for copy in range(self.n_copies):
+            self._reset_copy(copy)
+        self._copy_seeds = [None] * self.n_copies
+        self._reset_seeds()
+        self._reset_options()
+        return self._obs.reshape(self.num_envs, -1).copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions).reshape(self.n_copies, self.n_agents, -1)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() called before step_async().")
+        n_agents, lay = self.n_agents, self.layout
+        rewards = np.zeros((self.n_copies, n_agents), dtype=np.float32)
+        dones = np.zeros((self.n_copies, n_agents), dtype=bool)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for c, env in enumerate(self.envs):
+            acts = {agent: self._actions[c, a, : lay.act_dims[a]] for a, agent in enumerate(self.agents)}
+            obs, rew, term, trunc, info = env.step(acts)
+            for a, agent in enumerate(self.agents):
+                rewards[c, a] = rew.get(agent, 0.0)
+                infos[c * n_agents + a].update(info.get(agent, {}))
+            self._ep_returns[c] += rewards[c]
+            self._ep_lengths[c] += 1
+            finished = [agent for agent in self.agents if term.get(agent, False) or trunc.get(agent, False)]
+            copy_done = len(finished) == n_agents or not env.agents
+            if not copy_done and len(env.agents) != n_agents:
+                gone = sorted(set(self.agents) - set(env.agents))
+                raise ValueError(
+                    f"Agents {gone} left the episode while others go on; the joint transitions these algorithms "
+                    "learn from need every agent at every step. Wrap the env with SuperSuit's `black_death_v3` "
+                    "so finished agents stay with zero observations and rewards."
+                )
+            self._write_obs(c, obs)
+            if copy_done:
+                terminal_state = self._read_state(c)
+                episode = {
+                    "r": float(self._ep_returns[c].sum()),
+                    "l": int(self._ep_lengths[c]),
+                    "t": round(time.time() - self._ep_starts[c], 6),
+                    "agent_returns": {agent: float(self._ep_returns[c, a]) for a, agent in enumerate(self.agents)},
+                }
+                for a, agent in enumerate(self.agents):
+                    slot_info = infos[c * n_agents + a]
+                    slot_info["terminal_observation"] = self._obs[c, a].copy()
+                    slot_info["terminal_state"] = terminal_state
+                    slot_info["TimeLimit.truncated"] = bool(trunc.get(agent, False) and not term.get(agent, False))
+                    slot_info["episode"] = episode
+                dones[c] = True
+                self._reset_copy(c)
+            else:
+                self._states[c] = self._read_state(c)
+        self._actions = None
+        return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
+
+    def get_state(self) -> np.ndarray:
+        """
+        :return: the current global state of every copy, shaped (n_copies, state_dim)
+        """
+        return self._states.copy()
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [env.render() for env in self.envs]
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """Render the first copy (PettingZoo envs fix their render mode at construction)."""
+        return self.envs[0].render()
+
+    def _copies(self, indices: VecEnvIndices) -> list[int]:
+        return [slot // self.n_agents for slot in self._get_indices(indices)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self.envs[c], attr_name) for c in self._copies(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for c in sorted(set(self._copies(indices))):
+            setattr(self.envs[c], attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        return [getattr(self.envs[c], method_name)(*method_args, **method_kwargs) for c in self._copies(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        # The adapter writes the Monitor's episode infos itself; PettingZoo envs have no gymnasium wrappers.
+        return [wrapper_class is Monitor] * len(self._get_indices(indices))
+
+
+def _padded_obs_space(env: ParallelEnv, layout: AgentLayout) -> spaces.Box:
+    low = np.full(layout.max_obs_dim, np.inf, dtype=np.float32)
+    high = np.full(layout.max_obs_dim, -np.inf, dtype=np.float32)
+    for agent, dim in zip(layout.agents, layout.obs_dims, strict=True):
+        space = env.observation_space(agent)
+        low[:dim] = np.minimum(low[:dim], space.low)
+        high[:dim] = np.maximum(high[:dim], space.high)
+    # Padding entries are always zero.
+    low[np.isposinf(low)] = 0.0
+    high[np.isneginf(high)] = 0.0
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def _check_parallel_env(env: Any) -> ParallelEnv:
+    """Raise a clear error for anything that is not a PettingZoo parallel env."""
+    if isinstance(env, AECEnv):
+        raise TypeError(
+            f"Got an AEC env ({type(env).__name__}); a PettingZoo ParallelEnv is needed. Use the module's "
+            "`parallel_env(...)` (e.g. `simple_spread_v4.parallel_env(continuous_actions=True)`) or convert with "
+            "`pettingzoo.utils.conversions.aec_to_parallel(env)`."
+        )
+    if isinstance(env, gym.Env):
+        raise TypeError(
+            f"Got a single-agent gymnasium env ({type(env).__name__}); these algorithms need a multi-agent "
+            "PettingZoo ParallelEnv. For a single agent, use Stable-Baselines3's TD3 or DDPG."
+        )
+    if not (hasattr(env, "possible_agents") and hasattr(env, "step") and hasattr(env, "observation_space")):
+        raise TypeError(
+            f"Got {type(env).__name__}; a PettingZoo ParallelEnv (with `possible_agents`, `reset`, `step`, "
+            "`observation_space(agent)`, `action_space(agent)`) is needed."
+        )
+    return env
+
+
+def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
+    """
+    The parallel envs inside a vec env built with SuperSuit's ``pettingzoo_env_to_vec_env_v1`` (and optionally
+    ``concat_vec_envs_v1(..., base_class="stable_baselines3")``), or None if ``venv`` is not one.
+    """
+    inner = venv
+    if type(inner).__module__.startswith("supersuit") and type(inner).__name__ == "SB3VecEnvWrapper":
+        inner = inner.venv
+    module = type(inner).__module__
+    if not module.startswith("supersuit"):
+        return None
+    if hasattr(inner, "par_env"):  # a single MarkovVectorEnv
+        return [inner.par_env]
+    if hasattr(inner, "vec_envs"):  # ConcatVecEnv of MarkovVectorEnvs
+        envs = []
+        for sub in inner.vec_envs:
+            if not hasattr(sub, "par_env"):
+                raise TypeError(
+                    f"The SuperSuit vec env holds a {type(sub).__name__}, not an env made by "
+                    "`pettingzoo_env_to_vec_env_v1`; pass the PettingZoo ParallelEnv itself instead."
+                )
+            envs.append(sub.par_env)
+        return envs
+    raise TypeError(
+        f"Got SuperSuit's {type(inner).__name__} (multiprocess vec envs: `num_cpus` > 1); its env copies live in "
+        "other processes and their global state cannot be read. Use `num_cpus=0` or pass the ParallelEnv itself, "
+        "e.g. `sb3_marl.envs.make_vec_env(env, n_envs=4)`."
+    )
+
+
+def to_multiagent_vec_env(env: Any, n_envs: int = 1, seed: int | None = None) -> MultiAgentVecEnv:
+    """
+    Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
+
+    :param env: a PettingZoo ``ParallelEnv``, a factory returning one, a SuperSuit vec env of one
+        (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), n, base_class="stable_baselines3")``),
+        or a :class:`MultiAgentVecEnv` (returned as is)
+    :param n_envs: number of env copies, for a ParallelEnv or a factory
+    :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset
+    :return: the vec env
+    """
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be at least 1, got {n_envs}.")
+    if isinstance(env, VecEnvWrapper) and not type(env).__module__.startswith("supersuit"):
+        raise TypeError(
+            f"Got the VecEnv wrapper {type(env).__name__}; wrappers over the multi-agent VecEnv are not supported "
+            "(they would treat each agent as an env). Pass the unwrapped env."
+        )
+    if isinstance(env, MultiAgentVecEnv):
+        venv = env
+    elif (par_envs := _supersuit_parallel_envs(env)) is not None:
+        venv = MultiAgentVecEnv([lambda e=e: e for e in par_envs])
+    elif isinstance(env, VecEnv):
+        raise TypeError(
+            f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
+            "one) is needed."
+        )
+    elif callable(env) and not hasattr(env, "possible_agents"):
+        venv = MultiAgentVecEnv([env] * n_envs)
+    else:
+        env = _check_parallel_env(env)
+        copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
+        venv = MultiAgentVecEnv([lambda e=e: e for e in copies])
+    if seed is not None:
+        venv.seed(seed)
+    return venv
