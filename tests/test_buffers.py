@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+import supersuit as ss
+from conftest import TINY, spread, tag
+from toy_envs import ToyEnv
+
+from sb3_marl import MADDPG
+from sb3_marl.envs import make_vec_env
+
+
+def test_slots_follow_supersuit_order():
+    ours = make_vec_env(tag, n_envs=2, seed=7)
+    theirs = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(ss.pad_observations_v0(tag())), 2, base_class="stable_baselines3"
+    )
+    # (SuperSuit's own `reset(seed=...)` crashes: ConcatVecEnv has no `seed`; its inner reset takes one.)
+    np.testing.assert_array_equal(ours.reset(), theirs.venv.reset(seed=7)[0])
+    actions = np.random.default_rng(0).uniform(0, 1, (8, 5)).astype(np.float32)
+    obs, rewards, dones, _ = ours.step(actions)
+    obs2, rewards2, dones2, _ = theirs.step(actions)
+    np.testing.assert_allclose(obs, obs2, rtol=1e-6)
+    np.testing.assert_allclose(rewards, rewards2, rtol=1e-6)
+    np.testing.assert_array_equal(dones, dones2)
+
+
+@pytest.mark.parametrize("terminate_at,truncated", [(None, True), (3, False)])
+def test_truncation_is_not_termination(terminate_at, truncated):
+    env = make_vec_env(lambda: ToyEnv(max_steps=5, terminate_at=terminate_at), n_envs=2, seed=0)
+    model = MADDPG("MlpPolicy", env, learning_starts=1000, **{k: v for k, v in TINY.items() if k != "learning_starts"})
+    model.learn(20)
+    buf = model.replay_buffer
+    length = 5 if terminate_at is None else 3
+    end = length - 1  # index of the last step of the first episode
+    # Global state: ToyEnv's state() ends with the step counter.
+    np.testing.assert_array_equal(buf.states[:length, 0, -1], np.arange(length))
+    # The next state of the last step is the terminal state, not the reset one...
+    assert buf.next_states[end, 0, -1] == length and buf.states[end + 1, 0, -1] == 0
+    # ... and likewise the next observation (obs = [position, step]).
+    np.testing.assert_array_equal(buf.next_observations[end, :, :, 1], length)
+    np.testing.assert_array_equal(buf.observations[end + 1, :, :, 1], 0)
+    assert buf.dones[end].all() and not buf.dones[:end].any()
+    assert buf.timeouts[end].all() == truncated
+    # What the TD target sees: a time-limit cut-off is bootstrapped, a termination is not.
+    sample = buf._get_samples(np.full(4, end))
+    np.testing.assert_array_equal(sample.dones.numpy(), 0.0 if truncated else 1.0)
+    assert sample.dones.shape == (2, 4) and sample.observations.shape == (2, 4, 2) and sample.states.shape == (4, 3)
+
+
+def test_state_defaults_to_joint_observation():
+    class NoState(ToyEnv):
+        def state(self):
+            raise NotImplementedError
+
+    env = make_vec_env(NoState, seed=0)
+    assert not env.layout.has_state and env.layout.state_dim == 4
+    obs = env.reset()
+    np.testing.assert_array_equal(env.get_state()[0], obs[:, :2].ravel())
+
+
+def test_padding_of_heterogeneous_agents():
+    env = make_vec_env(tag, seed=0)
+    assert env.layout.obs_dims == (16, 16, 16, 14) and env.observation_space.shape == (16,)
+    model = MADDPG("MlpPolicy", env, **TINY).learn(60)
+    # The good agent's observation has 14 entries: the padded two are zero in the buffer.
+    np.testing.assert_array_equal(model.replay_buffer.observations[:60, 0, 3, 14:], 0.0)
+
+
+def test_buffer_wraps():
+    env = make_vec_env(spread, n_envs=2, seed=0)
+    model = MADDPG("MlpPolicy", env, buffer_size=40, **TINY).learn(100)
+    buf = model.replay_buffer
+    assert buf.buffer_size == 20 and buf.full and buf.size() == 20
+    assert buf.sample(8).observations.shape == (3, 8, 18)

@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+import supersuit as ss
+from conftest import ALGOS, TINY, spread, tag
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_marl import MADDPG, evaluate_policy
+from sb3_marl.envs import make_vec_env
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("env_fn", [spread, tag])
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_run(algo, env_fn, n_envs):
+    env = make_vec_env(env_fn, n_envs=n_envs, seed=0)
+    model = algo("MlpPolicy", env, seed=0, **TINY)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(200)
+    # One timestep is one step of one env copy (all agents act once).
+    assert model.num_timesteps == 200
+    assert model.replay_buffer.size() * n_envs == 200
+    assert model._n_updates > 0
+    assert all(not np.allclose(b.numpy(), a.detach().numpy()) for b, a in zip(before, model.policy.parameters(), strict=True))
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (env.num_envs, env.action_space.shape[0])
+    assert env.action_space.contains(actions[0])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: spread(),  # a raw ParallelEnv
+        lambda: spread,  # a factory
+        lambda: ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(spread()), 2, base_class="stable_baselines3"),
+        lambda: ss.pettingzoo_env_to_vec_env_v1(spread()),
+    ],
+    ids=["parallel_env", "factory", "supersuit_sb3", "supersuit_markov"],
+)
+def test_env_forms(make):
+    # Seeding SuperSuit's vec env directly crashes (ConcatVecEnv has no `seed`); through the adapter it works.
+    model = MADDPG("MlpPolicy", make(), seed=0, **TINY)
+    model.learn(100)
+    assert model.env.get_state().shape == (model.n_copies, 54)
+
+
+def test_logger_keys_and_callbacks(tmp_path):
+    env = make_vec_env(spread, n_envs=1, seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, tensorboard_log=str(tmp_path / "tb"), **TINY)
+    eval_cb = EvalCallback(make_vec_env(spread, seed=1), n_eval_episodes=2, eval_freq=100, log_path=str(tmp_path / "eval"))
+    ckpt_cb = CheckpointCallback(save_freq=100, save_path=str(tmp_path / "ckpt"), name_prefix="maddpg")
+    model.learn(300, callback=[eval_cb, ckpt_cb], progress_bar=True, log_interval=1)
+    kv = model.logger.name_to_value
+    assert "train/actor_loss" in kv and "train/critic_loss" in kv and "train/critic_learning_rate" in kv
+    # The last dump holds the rollout statistics: the team return, and each agent's.
+    model.logger.record("probe", 0)
+    team = np.mean([ep["r"] for ep in model.ep_info_buffer])
+    agents = {a: np.mean([ep["agent_returns"][a] for ep in model.ep_info_buffer]) for a in env.agents}
+    assert np.isclose(team, sum(agents.values()))
+    assert len(list((tmp_path / "ckpt").glob("maddpg_*_steps.zip"))) == 3
+    assert eval_cb.evaluations_results and np.isfinite(eval_cb.last_mean_reward)
+    assert list((tmp_path / "tb").glob("MADDPG_1/events.out.tfevents.*"))
+
+
+def test_logged_per_agent_returns(tmp_path):
+    env = make_vec_env(spread, seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, **TINY)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(100, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "rollout/ep_rew_mean" in header
+    assert all(f"rollout/ep_rew_mean_{agent}" in header for agent in env.agents)
+
+
+def test_action_noise_and_episode_train_freq():
+    env = make_vec_env(spread, seed=0)
+    noise = NormalActionNoise(np.zeros(5), 0.1 * np.ones(5))
+    model = MADDPG("MlpPolicy", env, action_noise=noise, train_freq=(1, "episode"), seed=0, **TINY)
+    model.learn(100)
+    assert model._n_updates == 2  # one update after each episode (25 steps) that ends past learning_starts=50
+
+
+def test_evaluate_policy_counts_each_episode_once():
+    env = make_vec_env(spread, n_envs=2, seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, **TINY)
+    env.seed(0)
+    team, lengths, agents = evaluate_policy(
+        model, env, n_eval_episodes=5, return_episode_rewards=True, return_agent_rewards=True
+    )
+    assert len(team) == len(lengths) == 5 and set(lengths) == {25}
+    assert all(len(v) == 5 for v in agents.values())
+    np.testing.assert_allclose(team, np.sum([agents[a] for a in env.agents], axis=0), rtol=1e-6)
+    env.seed(0)  # the same episodes again
+    mean, std = evaluate_policy(model, env, n_eval_episodes=5)
+    assert np.isclose(mean, np.mean(team)) and np.isclose(std, np.std(team))

@@ -1,0 +1,53 @@
+import numpy as np
+import pytest
+import torch as th
+from conftest import ALGOS, TINY, spread, tag
+
+from sb3_marl.envs import make_vec_env
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("env_fn", [spread, tag])
+def test_save_load_identical_predictions(tmp_path, algo, env_fn):
+    env = make_vec_env(env_fn, n_envs=2, seed=0)
+    model = algo("MlpPolicy", env, seed=0, **TINY)
+    model.learn(150)
+    obs = env.reset()
+    expected, _ = model.predict(obs, deterministic=True)
+    model.save(tmp_path / "model")
+
+    for loaded in (algo.load(tmp_path / "model", env=env), algo.load(tmp_path / "model", env=None)):
+        actions, _ = loaded.predict(obs, deterministic=True)
+        np.testing.assert_array_equal(actions, expected)
+        for key, value in model.get_parameters()["policy"].items():
+            th.testing.assert_close(loaded.get_parameters()["policy"][key], value, rtol=0, atol=0)
+        assert loaded.agent_layout == model.agent_layout
+        assert loaded.critic_learning_rate == model.critic_learning_rate
+    # Optimizer states travel too: training resumes where it stopped.
+    loaded = algo.load(tmp_path / "model", env=env)
+    assert loaded.critic.optimizer.state_dict()["state"][0]["step"] == model.critic.optimizer.state_dict()["state"][0]["step"]
+    loaded.learn(60, reset_num_timesteps=False)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_get_set_parameters(algo):
+    env = make_vec_env(spread, seed=0)
+    source = algo("MlpPolicy", env, seed=0, **TINY).learn(100)
+    target = algo("MlpPolicy", env, seed=1, **TINY)
+    obs = env.reset()
+    assert not np.array_equal(source.predict(obs)[0], target.predict(obs)[0])
+    target.set_parameters(source.get_parameters())
+    np.testing.assert_array_equal(source.predict(obs)[0], target.predict(obs)[0])
+
+
+def test_replay_buffer_round_trip(tmp_path):
+    algo = ALGOS[0]
+    env = make_vec_env(tag, n_envs=2, seed=0)
+    model = algo("MlpPolicy", env, seed=0, **TINY).learn(120)
+    model.save_replay_buffer(tmp_path / "buffer")
+    other = algo("MlpPolicy", env, seed=0, **TINY)
+    other.load_replay_buffer(tmp_path / "buffer")
+    assert other.replay_buffer.size() == model.replay_buffer.size() == 60
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts", "states", "next_states"):
+        np.testing.assert_array_equal(getattr(other.replay_buffer, name), getattr(model.replay_buffer, name))
+    other.learn(60)  # and it trains from it
