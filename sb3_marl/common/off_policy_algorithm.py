@@ -388,7 +388,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                     self._episode_num += 1
                     if action_noise is not None:
                         slots = list(range(copy * n_agents, (copy + 1) * n_agents))
-                        action_noise.reset(**(dict(indices=slots) if env.num_envs > 1 else {}))
+                        action_noise.reset(**({"indices": slots} if env.num_envs > 1 else {}))
                     if log_interval is not None and self._episode_num % log_interval == 0:
                         self.dump_logs()
         callback.on_rollout_end()

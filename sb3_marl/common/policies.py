@@ -80,6 +80,10 @@ class MultiAgentCritic(nn.Module):
         groups = th.arange(weight.shape[2], device=weight.device)
         return weight[self.group_agent, :, groups, :]
 
+    def _per_critic(self, x: th.Tensor) -> th.Tensor:
+        """(n_agents, ...) -> (n_critics * n_agents, ...): each agent's input for each of its critics."""
+        return x if self.n_critics == 1 else x.repeat(self.n_critics, *([1] * (x.dim() - 1)))
+
     def forward(
         self,
         obs: th.Tensor,
@@ -95,23 +99,22 @@ class MultiAgentCritic(nn.Module):
             ``policy_actions[a]`` with the other agents' actions from ``actions`` (the MADDPG actor step)
         :return: (n_critics, n_agents, batch)
         """
-        n_critics, batch = self.n_critics, state.shape[0]
+        batch = state.shape[0]
         if self.mode == "joint":
             joint = th.cat([state, actions.transpose(0, 1).reshape(batch, -1)], dim=1)
             hidden = self.input_layer(joint, None)
             if policy_actions is not None:
                 # Replace each critic's own entry of the joint action: W (u with u_a -> pi_a) = W u + W_a (pi_a - u_a).
-                delta = (policy_actions - actions).repeat(n_critics, 1, 1)
-                hidden = th.baddbmm(hidden, delta, self._own_action_weight())
+                hidden = th.baddbmm(hidden, self._per_critic(policy_actions - actions), self._own_action_weight())
         else:
             own_actions = actions if policy_actions is None else policy_actions
             if self.mode == "own":
-                hidden = self.input_layer(state, own_actions.repeat(n_critics, 1, 1))
+                hidden = self.input_layer(state, self._per_critic(own_actions))
             else:
-                hidden = self.input_layer(None, th.cat([obs, own_actions], dim=2).repeat(n_critics, 1, 1))
+                hidden = self.input_layer(None, self._per_critic(th.cat([obs, own_actions], dim=2)))
         if self.body is not None:
             hidden = self.body(self.activation(hidden))
-        return hidden.view(n_critics, self.n_agents, batch)
+        return hidden.view(self.n_critics, self.n_agents, batch)
 
 
 class MultiAgentPolicy(BasePolicy):
@@ -128,7 +131,7 @@ class MultiAgentPolicy(BasePolicy):
     :param activation_fn: activation function
     :param n_critics: Q-functions per agent
     :param optimizer_class: optimizer class, shared by actors and critics
-    :param optimizer_kwargs: extra optimizer arguments
+    :param optimizer_kwargs: extra optimizer arguments (Adam defaults to ``fused=True``)
     """
 
     actor: MultiAgentActor
@@ -183,6 +186,9 @@ class MultiAgentPolicy(BasePolicy):
         for target in (self.actor_target, self.critic_target):
             target.requires_grad_(False)
             target.train(False)
+        if self.optimizer_class is th.optim.Adam and not {"fused", "foreach"} & set(self.optimizer_kwargs):
+            # The fused kernel is 3x faster than the default per-tensor loop on CPU (benchmarks/throughput.py).
+            self.optimizer_kwargs = {**self.optimizer_kwargs, "fused": True}
         critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
         self.actor.optimizer = self.optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
         self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
@@ -190,15 +196,15 @@ class MultiAgentPolicy(BasePolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            dict(
-                layout=self.layout,
-                critic_mode=self.critic_mode,
-                net_arch=self.net_arch,
-                activation_fn=self.activation_fn,
-                n_critics=self.n_critics,
-                optimizer_class=self.optimizer_class,
-                optimizer_kwargs=self.optimizer_kwargs,
-            )
+            {
+                "layout": self.layout,
+                "critic_mode": self.critic_mode,
+                "net_arch": self.net_arch,
+                "activation_fn": self.activation_fn,
+                "n_critics": self.n_critics,
+                "optimizer_class": self.optimizer_class,
+                "optimizer_kwargs": self.optimizer_kwargs,
+            }
         )
         return data
 
@@ -279,7 +285,8 @@ class MultiAgentPolicy(BasePolicy):
                 value = np.asarray(observation[agent], dtype=np.float32).ravel()
                 padded[0, a, : value.shape[0]] = value
             actions = self.unscale_action(self.scaled_actions(padded))[0]
-            return {agent: actions[a, :dim] for a, (agent, dim) in enumerate(zip(lay.agents, lay.act_dims, strict=True))}, state
+            per_agent = zip(lay.agents, lay.act_dims, strict=True)
+            return {agent: actions[a, :dim] for a, (agent, dim) in enumerate(per_agent)}, state
         obs = np.asarray(observation)
         if obs.shape[-1] != lay.max_obs_dim or obs.size % (lay.n_agents * lay.max_obs_dim) != 0:
             raise ValueError(

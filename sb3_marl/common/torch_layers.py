@@ -1,5 +1,6 @@
 """Agent-batched layers: one module holds the weights of every agent, applied with batched matmuls."""
 
+import itertools
 import math
 
 import torch as th
@@ -63,7 +64,7 @@ class AgentMlp(nn.Module):
     ):
         super().__init__()
         sizes = [in_dim, *net_arch, out_dim]
-        self.layers = nn.ModuleList(AgentLinear(n_groups, i, o) for i, o in zip(sizes[:-1], sizes[1:], strict=True))
+        self.layers = nn.ModuleList(AgentLinear(n_groups, i, o) for i, o in itertools.pairwise(sizes))
         self.activation = activation_fn()
         self.squash_output = squash_output
 
@@ -94,11 +95,13 @@ class AgentCriticInput(nn.Module):
         super().__init__()
         fan_in = shared_dim + own_dim
         self.n_groups, self.out_features = n_groups, out_features
-        self.shared_weight = nn.Parameter(th.empty(shared_dim, n_groups, out_features))
-        self.own_weight = nn.Parameter(th.empty(n_groups, own_dim, out_features))
+        # A part of size 0 has no weight (the parameter is None).
+        self.shared_weight = nn.Parameter(th.empty(shared_dim, n_groups, out_features)) if shared_dim else None
+        self.own_weight = nn.Parameter(th.empty(n_groups, own_dim, out_features)) if own_dim else None
         self.bias = nn.Parameter(th.empty(n_groups, 1, out_features))
         for param in (self.shared_weight, self.own_weight, self.bias):
-            _uniform_fan_in_(param, fan_in)
+            if param is not None:
+                _uniform_fan_in_(param, fan_in)
 
     def shared(self, x: th.Tensor) -> th.Tensor:
         """
@@ -116,7 +119,6 @@ class AgentCriticInput(nn.Module):
         :return: (n_groups, batch, out)
         """
         if shared is None:
-            assert own is not None
             return th.baddbmm(self.bias, own, self.own_weight)
         out = self.shared(shared) + self.bias
         return out if own is None else th.baddbmm(out, own, self.own_weight)

@@ -5,9 +5,9 @@ from typing import ClassVar, TypeVar
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import MaybeCallback
-from stable_baselines3.common.utils import polyak_update
 
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
+from sb3_marl.common.utils import soft_update
 from sb3_marl.maddpg.policies import MlpPolicy
 
 SelfMADDPG = TypeVar("SelfMADDPG", bound="MADDPG")
@@ -32,7 +32,8 @@ class MADDPG(MultiAgentOffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
-        actor_params = list(self.actor.parameters())
+        actor_params, actor_target_params = list(self.actor.parameters()), list(self.actor_target.parameters())
+        critic_params, critic_target_params = list(self.critic.parameters()), list(self.critic_target.parameters())
         actor_losses, critic_losses = [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
@@ -61,8 +62,8 @@ class MADDPG(MultiAgentOffPolicyAlgorithm):
             self.actor.optimizer.step()
             actor_losses.append(actor_loss.detach())
 
-            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-            polyak_update(actor_params, self.actor_target.parameters(), self.tau)
+            soft_update(critic_params, critic_target_params, self.tau)
+            soft_update(actor_params, actor_target_params, self.tau)
 
         n_losses = self.agent_layout.n_agents
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

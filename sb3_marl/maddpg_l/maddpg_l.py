@@ -9,7 +9,7 @@ from sb3_marl.maddpg.maddpg import MADDPG
 SelfMADDPG_L = TypeVar("SelfMADDPG_L", bound="MADDPG_L")
 
 
-class MADDPG_L(MADDPG):  # noqa: N801 (the paper's name)
+class MADDPG_L(MADDPG):
     """
     MADDPG-L: as :class:`~sb3_marl.MADDPG`, but agent a's critic sees the global state and only its own
     action, Q_a(s, u_a), so its input no longer grows with the number of agents' actions.

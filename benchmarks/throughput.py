@@ -1,0 +1,224 @@
+"""Training throughput of MADDPG, MADDPG_L and IDDPG on mpe2 simple_spread_v4, and a floor for the update.
+
+Setting (as issue 2 fixes it): N = 3, 6, 9 agents, ``max_cycles=100``, one env copy, one update per env step at
+batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N, medians over ``--repeats``:
+
+- ``steps/s``: env steps per second of ``learn()`` (buffer already past ``learning_starts``);
+- ``update ms``: one ``train(gradient_steps=1)`` call (sample + critic and actor steps + soft updates);
+- ``floor ms``: the same tensor math of one MADDPG update, written minimally in eager PyTorch outside the
+  library (plain tensors, no modules), including sampling, both Adam steps and the soft updates;
+- a profile of one env step: env, action selection, buffer add, buffer sample.
+
+Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000]``
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+import torch as th
+from mpe2 import simple_spread_v4
+
+from sb3_marl import IDDPG, MADDPG, MADDPG_L
+from sb3_marl.envs import make_vec_env
+
+BATCH = 256
+HIDDEN = 64
+
+
+def make_env(n_agents: int):
+    return make_vec_env(lambda: simple_spread_v4.parallel_env(N=n_agents, max_cycles=100, continuous_actions=True), seed=0)
+
+
+def build(algo, n_agents: int, warmup: int):
+    model = algo(
+        "MlpPolicy",
+        make_env(n_agents),
+        batch_size=BATCH,
+        learning_starts=BATCH,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [HIDDEN, HIDDEN]},
+        seed=0,
+    )
+    model.learn(warmup)  # fills the buffer past learning_starts and warms up the kernels
+    return model
+
+
+def time_learn(model, steps: int) -> float:
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+def time_update(model, n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        model.train(gradient_steps=1, batch_size=BATCH)
+    return (time.perf_counter() - start) / n * 1e3
+
+
+def profile_step(model, n: int) -> dict[str, float]:
+    """Milliseconds per env step spent in the env, action selection, buffer add and buffer sample."""
+    env, buf = model.env, model.replay_buffer
+    obs = env.reset()
+    state = env.get_state()
+    actions, buffer_actions = model._sample_action(0, None, env.num_envs)
+    timings = {}
+    start = time.perf_counter()
+    for _ in range(n):
+        new_obs, rewards, dones, infos = env.step(actions)
+    timings["env"] = (time.perf_counter() - start) / n * 1e3
+    model._last_obs = obs
+    start = time.perf_counter()
+    for _ in range(n):
+        model._sample_action(0, None, env.num_envs)
+    timings["act"] = (time.perf_counter() - start) / n * 1e3
+    start = time.perf_counter()
+    for _ in range(n):
+        buf.add(obs, new_obs, buffer_actions, rewards, dones, infos, state=state, next_state=state)
+    timings["buffer_add"] = (time.perf_counter() - start) / n * 1e3
+    start = time.perf_counter()
+    for _ in range(n):
+        buf.sample(BATCH)
+    timings["buffer_sample"] = (time.perf_counter() - start) / n * 1e3
+    return timings
+
+
+class FloorMADDPG:
+    """
+    One MADDPG update for all agents in minimal eager PyTorch: weights as plain (agent, in, out) tensors,
+    first critic layer split into a state part and the joint action, sampled from tensors with one index.
+    """
+
+    def __init__(self, n_agents: int, obs_dim: int, act_dim: int, state_dim: int, size: int = 10_000):
+        n, h = n_agents, HIDDEN
+        self.n, self.act_dim, self.state_dim = n, act_dim, state_dim
+        g = th.Generator().manual_seed(0)
+
+        def w(*shape):
+            return (th.rand(*shape, generator=g) * 2 - 1) / np.sqrt(shape[-2] if len(shape) > 1 else 1)
+
+        joint = state_dim + n * act_dim
+        zeros = th.zeros
+        self.actor = [w(n, obs_dim, h), zeros(n, 1, h), w(n, h, h), zeros(n, 1, h), w(n, h, act_dim), zeros(n, 1, act_dim)]
+        self.critic = [w(joint, n, h), zeros(n, 1, h), w(n, h, h), zeros(n, 1, h), w(n, h, 1), zeros(n, 1, 1)]
+        for p in self.actor + self.critic:
+            p.requires_grad_(True)
+        self.actor_t = [p.detach().clone() for p in self.actor]
+        self.critic_t = [p.detach().clone() for p in self.critic]
+        # The same optimizer configuration as the library's default (fused Adam).
+        self.opt_a = th.optim.Adam(self.actor, lr=1e-3, fused=True)
+        self.opt_c = th.optim.Adam(self.critic, lr=1e-2, fused=True)
+        self.data = {
+            "obs": th.randn(size, n, obs_dim),
+            "next_obs": th.randn(size, n, obs_dim),
+            "act": th.rand(size, n, act_dim) * 2 - 1,
+            "rew": th.randn(size, n),
+            "done": th.zeros(size, n),
+            "state": th.randn(size, state_dim),
+            "next_state": th.randn(size, state_dim),
+        }
+        self.size = size
+
+    @staticmethod
+    def mlp(p, x):
+        x = th.relu(th.baddbmm(p[1], x, p[0]))
+        x = th.relu(th.baddbmm(p[3], x, p[2]))
+        return th.tanh(th.baddbmm(p[5], x, p[4]))
+
+    def q(self, p, state, act, pi=None):
+        b = state.shape[0]
+        x = th.cat([state, act.reshape(b, -1)], 1)
+        h = (x @ p[0].view(x.shape[1], -1)).view(b, self.n, -1).transpose(0, 1) + p[1]
+        if pi is not None:
+            w_own = p[0][self.state_dim :].view(self.n, self.act_dim, self.n, -1)
+            idx = th.arange(self.n)
+            h = th.baddbmm(h, pi - act.transpose(0, 1), w_own[idx, :, idx, :])
+        h = th.relu(th.baddbmm(p[3], th.relu(h), p[2]))
+        return th.baddbmm(p[5], h, p[4]).squeeze(-1)  # (n, batch)
+
+    def update(self, gamma: float = 0.95, tau: float = 0.01) -> None:
+        idx = th.randint(0, self.size, (BATCH,))
+        d = {k: v[idx] for k, v in self.data.items()}
+        obs, next_obs = d["obs"].transpose(0, 1), d["next_obs"].transpose(0, 1)
+        with th.no_grad():
+            next_act = self.mlp(self.actor_t, next_obs).transpose(0, 1)
+            target = d["rew"].T + gamma * (1 - d["done"].T) * self.q(self.critic_t, d["next_state"], next_act)
+        loss_c = (self.q(self.critic, d["state"], d["act"]) - target).pow(2).mean(1).sum()
+        self.opt_c.zero_grad()
+        loss_c.backward()
+        self.opt_c.step()
+        pi = self.mlp(self.actor, obs)
+        loss_a = -self.q(self.critic, d["state"], d["act"], pi).mean(1).sum()
+        self.opt_a.zero_grad()
+        loss_a.backward(inputs=self.actor)
+        self.opt_a.step()
+        with th.no_grad():
+            for src, dst in ((self.actor, self.actor_t), (self.critic, self.critic_t)):
+                th._foreach_lerp_(dst, src, tau)
+
+
+def time_floor(n_agents: int, obs_dim: int, n: int) -> float:
+    floor = FloorMADDPG(n_agents, obs_dim, 5, n_agents * obs_dim)
+    for _ in range(20):
+        floor.update()
+    start = time.perf_counter()
+    for _ in range(n):
+        floor.update()
+    return (time.perf_counter() - start) / n * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--agents", type=int, nargs="+", default=[3, 6, 9])
+    parser.add_argument("--algos", nargs="+", default=["MADDPG", "MADDPG_L", "IDDPG"])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=1000, help="env steps timed per learn() measurement")
+    parser.add_argument("--updates", type=int, default=300, help="updates timed per update measurement")
+    parser.add_argument("--out", default="benchmarks/results/throughput.jsonl")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    algos = {"MADDPG": MADDPG, "MADDPG_L": MADDPG_L, "IDDPG": IDDPG}
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    print(f"torch {th.__version__}, {th.get_num_threads()} thread, {platform.processor() or platform.machine()}")
+    print(f"{'algo':9s} {'N':>2s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} {'ratio':>5s}  profile ms/step")
+    for n_agents in args.agents:
+        obs_dim = 6 * n_agents
+        for name in args.algos:
+            rates, updates, floors, profiles = [], [], [], []
+            for _ in range(args.repeats):
+                model = build(algos[name], n_agents, warmup=BATCH + 100)
+                rates.append(time_learn(model, args.steps))
+                # Floor and library update alternate within one repeat, so drift hits both alike.
+                floors.append(time_floor(n_agents, obs_dim, args.updates))
+                updates.append(time_update(model, args.updates))
+                profiles.append(profile_step(model, 200))
+            row = {
+                "algo": name,
+                "n_agents": n_agents,
+                "steps_per_s": statistics.median(rates),
+                "update_ms": statistics.median(updates),
+                "floor_ms": statistics.median(floors),
+                "ratio": statistics.median(u / f for u, f in zip(updates, floors, strict=True)),
+                "profile_ms": {k: statistics.median(p[k] for p in profiles) for k in profiles[0]},
+                "runs": {"steps_per_s": rates, "update_ms": updates, "floor_ms": floors},
+                "torch": th.__version__,
+                "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+            }
+            prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
+            print(
+                f"{name:9s} {n_agents:2d} {row['steps_per_s']:8.1f} {row['update_ms']:9.2f} {row['floor_ms']:8.2f}"
+                f" {row['ratio']:5.2f}  {prof}",
+                flush=True,
+            )
+            with open(args.out, "a") as f:
+                f.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
