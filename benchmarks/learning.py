@@ -23,10 +23,10 @@ from sb3_marl.envs import make_vec_env
 #: The hyperparameters of the documented run (docs/benchmarks.md).
 HYPERPARAMS = {
     "learning_rate": 1e-3,
-    "critic_learning_rate": 1e-3,
+    "critic_learning_rate": 1e-2,
     "batch_size": 256,
     "buffer_size": 1_000_000,
-    "learning_starts": 10_000,
+    "learning_starts": 5_000,
     "gamma": 0.95,
     "tau": 0.01,
     "train_freq": 1,
