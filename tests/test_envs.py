@@ -41,6 +41,9 @@ def test_registry_names_and_errors():
     assert all(isinstance(text, str) and text for text in list_envs().values())
     with pytest.raises(ValueError, match="spread-3a"):
         make_env("spread-4a")
+    with pytest.raises(ValueError, match="n_agents"):
+        make_env("spread-3a", n_agents=4)
+    assert len(make_env("spread-3a", n_agents=3, n_obstacles=0).world.landmarks) == 3
     assert isinstance(make_env("predator-prey"), PredatorPreyEnv)
     assert isinstance(make_env("spread-9a"), SpreadEnv)
     assert isinstance(make_env("tunnel"), TunnelEnv)

@@ -51,11 +51,16 @@ def make_env(name: str, **overrides: Any) -> ArenaParallelEnv:
     :param name: one of :func:`list_envs` (e.g. ``"spread-6a"``)
     :param overrides: constructor arguments replacing the scenario's defaults (e.g. ``max_cycles=50``,
         ``render_mode="rgb_array"``, ``prey_policy="escape"``); see the env classes in
-        :mod:`sb3_marl.envs.scenarios` for the arguments of each
+        :mod:`sb3_marl.envs.scenarios` for the arguments of each.  The number of agents is fixed by the name
     :return: the environment, not yet reset
     """
     if name not in _REGISTRY:
         known = ", ".join(_REGISTRY)
         raise ValueError(f"Unknown environment {name!r}; known environments: {known}")
     entry = _REGISTRY[name]
+    fixed = sorted(key for key in overrides if key in entry.defaults and overrides[key] != entry.defaults[key])
+    if fixed:
+        raise ValueError(
+            f"{', '.join(fixed)} of {name!r} is fixed by its name; build {entry.factory.__name__} directly for other values"
+        )
     return entry.factory(**{**entry.defaults, **overrides})

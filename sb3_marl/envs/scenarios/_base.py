@@ -173,6 +173,7 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         }
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(sum(obs_dims),), dtype=np.float32)
         self._surface: Any = None
+        self._font: Any = None
         self._window: Any = None
         self._clock: Any = None
 
@@ -266,7 +267,7 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         if self._surface is None:
             pygame.font.init()
             self._surface = pygame.Surface((600, 600))
-            self._font = pygame.font.Font(None, 22)
+            self._font = pygame.font.Font(None, 28)
         self._draw(pygame)
         if self.render_mode == "rgb_array":
             return np.transpose(np.array(pygame.surfarray.pixels3d(self._surface)), axes=(1, 0, 2))
@@ -294,21 +295,21 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             return tuple(int(c) for c in np.clip(color * 255, 0, 255))  # type: ignore[return-value]
 
         surface.fill((255, 255, 255))
-        if self.world.bounds is not None:
-            inner = self.world.bounds * scale
-            outer = inner + self.world.wall_thickness * scale
-            left, top = pixel(np.zeros(2))[0] - outer[0], pixel(np.zeros(2))[1] - outer[1]
-            pygame.draw.rect(surface, rgb(WALL_COLOR), pygame.Rect(left, top, 2 * outer[0], 2 * outer[1]))
-            left, top = pixel(np.zeros(2))[0] - inner[0], pixel(np.zeros(2))[1] - inner[1]
-            pygame.draw.rect(surface, (255, 255, 255), pygame.Rect(left, top, 2 * inner[0], 2 * inner[1]))
         landmarks = self.world.landmarks
-        for entity in [e for e in landmarks if isinstance(e, Obstacle)] + [e for e in landmarks if isinstance(e, Target)]:
+        for entity in [e for e in landmarks if isinstance(e, Obstacle)]:
+            pygame.draw.circle(surface, rgb(entity.color), pixel(entity.state.p_pos), max(entity.size * scale, 2.0))
+        if self.world.bounds is not None:  # drawn over the obstacles: they end at the walls
+            bx, by = self.world.bounds
+            t = self.world.wall_thickness
+            for lower, upper in [((-bx - t, -by - t), (-bx, by + t)), ((bx, -by - t), (bx + t, by + t)),
+                                 ((-bx, -by - t), (bx, -by)), ((-bx, by), (bx, by + t))]:
+                left, top = pixel(np.array([lower[0], upper[1]]))
+                right, bottom = pixel(np.array([upper[0], lower[1]]))
+                pygame.draw.rect(surface, rgb(WALL_COLOR), pygame.Rect(left, top, right - left + 1, bottom - top + 1))
+        for entity in [e for e in landmarks if isinstance(e, Target)]:
             centre, radius = pixel(entity.state.p_pos), max(entity.size * scale, 2.0)
-            if isinstance(entity, Target):
-                pygame.draw.circle(surface, rgb(entity.color), centre, radius + 3, 5)
-                self._label(pygame, entity.label, (centre[0] + radius + 4, centre[1] - radius - 10), (120, 70, 0))
-            else:
-                pygame.draw.circle(surface, rgb(entity.color), centre, radius)
+            pygame.draw.circle(surface, rgb(entity.color), centre, radius + 3, 5)
+            self._label(pygame, entity.label, (centre[0] + radius + 4, centre[1] - radius - 14), (120, 70, 0))
         for agent in self.world.agents:
             centre, radius = pixel(agent.state.p_pos), max(agent.size * scale, 2.0)
             pygame.draw.circle(surface, rgb(agent.color), centre, radius)
