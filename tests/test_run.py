@@ -7,7 +7,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_marl import MADDPG, evaluate_policy
-from sb3_marl.envs import make_vec_env
+from sb3_marl.envs import list_envs, make_vec_env
 
 
 @pytest.mark.parametrize("algo", ALGOS)
@@ -94,3 +94,20 @@ def test_evaluate_policy_counts_each_episode_once():
     env.seed(0)  # the same episodes again
     mean, std = evaluate_policy(model, env, n_eval_episodes=5)
     assert np.isclose(mean, np.mean(team)) and np.isclose(std, np.std(team))
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("name", list(list_envs()))
+def test_run_scenarios(algo, name):
+    # The paper's scenarios, by name, with short episodes so that a few hundred steps see several of them.
+    env = make_vec_env(name, n_envs=2, seed=0, env_kwargs={"max_cycles": 25})
+    model = algo("MlpPolicy", env, seed=0, **TINY).learn(200)
+    assert model.num_timesteps == 200 and len(model.ep_info_buffer) == 8
+    assert env.layout.state_dim == sum(env.layout.obs_dims)
+
+
+def test_env_by_name():
+    model = MADDPG("MlpPolicy", "spread-3a", **TINY)
+    assert model.env.layout.n_agents == 3
+    with pytest.raises(ValueError, match="Unknown env 'spread-4a'.*spread-3a"):
+        MADDPG("MlpPolicy", "spread-4a")

@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.policies import MultiAgentPolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.envs import make_vec_env
 
 SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
 
@@ -31,7 +32,9 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     step of one env copy (all agents act once), so ``learn(2_000_000)`` means 2M environment steps.
 
     :param policy: the policy model to use ("MlpPolicy", ...)
-    :param env: the env to learn from (None when loading a model)
+    :param env: the env to learn from: a PettingZoo ``ParallelEnv``, a factory of one, a SuperSuit vec env of one,
+        a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv`, or a name for ``sb3_marl.envs.make_vec_env``
+        (a scenario such as ``"spread-6a"``, or an mpe2 id such as ``"simple_spread_v4"``); None when loading
     :param learning_rate: actor learning rate, a float or a schedule of the progress remaining (1 to 0)
     :param critic_learning_rate: critic learning rate, a float or a schedule
     :param buffer_size: size of the replay buffer, in joint transitions
@@ -95,6 +98,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}.")
         if noise_rate < 0.0:
             raise ValueError(f"noise_rate must be non-negative, got {noise_rate}.")
+        if isinstance(env, str):
+            env = make_vec_env(env)
         if replay_buffer_class is not None and not issubclass(replay_buffer_class, MultiAgentReplayBuffer):
             raise TypeError(
                 f"replay_buffer_class must be a MultiAgentReplayBuffer subclass, got {replay_buffer_class.__name__}."

@@ -7,8 +7,9 @@ from typing import Any
 from pettingzoo import ParallelEnv
 
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.envs.registry import list_envs, make_env
 
-__all__ = ["AgentLayout", "MultiAgentVecEnv", "make_mpe2_env", "make_vec_env"]
+__all__ = ["AgentLayout", "MultiAgentVecEnv", "list_envs", "make_env", "make_mpe2_env", "make_vec_env"]
 
 
 def make_mpe2_env(env_id: str, **env_kwargs: Any) -> ParallelEnv:
@@ -22,7 +23,7 @@ def make_mpe2_env(env_id: str, **env_kwargs: Any) -> ParallelEnv:
     try:
         module = importlib.import_module(f"mpe2.{env_id}")
     except ModuleNotFoundError as error:
-        raise ValueError(f"Unknown env id {env_id!r}: it is neither a scenario name nor an mpe2 env.") from error
+        raise ValueError(f"Unknown mpe2 env id {env_id!r} (e.g. 'simple_spread_v4').") from error
     env_kwargs.setdefault("continuous_actions", True)
     return module.parallel_env(**env_kwargs)
 
@@ -32,11 +33,11 @@ def _env_factory(env: str | ParallelEnv | Callable[[], ParallelEnv], env_kwargs:
         if env_kwargs:
             raise ValueError("env_kwargs apply to an env given by name; got an env object.")
         return env
+    if env in list_envs():
+        return lambda: make_env(env, **env_kwargs)
     if env.startswith("simple_"):
         return lambda: make_mpe2_env(env, **env_kwargs)
-    from sb3_marl.envs.registry import make_env  # the scenarios load pygame for rendering: import them when needed
-
-    return lambda: make_env(env, **env_kwargs)
+    raise ValueError(f"Unknown env {env!r}: the scenario names are {list(list_envs())}, or pass an mpe2 env id.")
 
 
 def make_vec_env(
