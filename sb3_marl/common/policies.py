@@ -70,15 +70,14 @@ class MultiAgentCritic(nn.Module):
         self.input_layer = AgentCriticInput(groups, shared_dim, own_dim, first_out)
         self.body = AgentMlp(groups, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
         self.activation = activation_fn()
-        # Critic g belongs to agent g % n_agents; in "joint" mode it reads that agent's action at this offset.
-        self.register_buffer("group_agent", th.arange(groups) % n, persistent=False)
 
     def _own_action_weight(self) -> th.Tensor:
         """(groups, act_dim, out): the rows of the joint-mode input weight that read each critic's own action."""
         weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, groups, out)
-        weight = weight.view(self.n_agents, self.act_dim, *weight.shape[1:])
-        groups = th.arange(weight.shape[2], device=weight.device)
-        return weight[self.group_agent, :, groups, :]
+        n, out = self.n_agents, weight.shape[-1]
+        # Rows of agent a's action, columns of a's critics: a diagonal over the two agent axes (a view).
+        weight = weight.view(n, self.act_dim, self.n_critics, n, out).diagonal(dim1=0, dim2=3)  # (act, critics, out, n)
+        return weight.permute(1, 3, 0, 2).reshape(self.n_critics * n, self.act_dim, out)
 
     def _per_critic(self, x: th.Tensor) -> th.Tensor:
         """(n_agents, ...) -> (n_critics * n_agents, ...): each agent's input for each of its critics."""
@@ -209,9 +208,11 @@ class MultiAgentPolicy(BasePolicy):
         return data
 
     def set_training_mode(self, mode: bool) -> None:
-        self.actor.train(mode)
-        self.critic.train(mode)
-        self.training = mode
+        # Called at every rollout and update: walk the modules only when the mode changes.
+        if mode != self.training or mode != self.actor.training:
+            self.actor.train(mode)
+            self.critic.train(mode)
+            self.training = mode
 
     def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
         return self._predict(obs, deterministic)
