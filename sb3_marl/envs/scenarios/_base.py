@@ -41,6 +41,16 @@ def check_count(minimum: int, **values: int) -> None:
         raise ValueError(f"These arguments must be integers >= {minimum}: {', '.join(bad)}")
 
 
+def check_non_negative(name: str, value: float) -> None:
+    """Raise a ``ValueError`` if the argument ``name`` is negative.
+
+    :param name: the argument's name
+    :param value: its value
+    """
+    if value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value}")
+
+
 def move_force(action: np.ndarray, accel: float) -> np.ndarray:
     """MPE's mapping of a continuous movement action ``[no-op, left, right, down, up]`` to a force.
 
@@ -81,6 +91,31 @@ def sample_clear_position(
     )
 
 
+def sample_clear_positions(
+    np_random: np.random.Generator,
+    low: float,
+    high: float,
+    sizes: list[float],
+    obstacles: list[np.ndarray],
+    obstacle_size: float,
+) -> list[np.ndarray]:
+    """Place circles one after the other, each clear of the obstacles and of the circles placed before it.
+
+    :param np_random: the environment's random generator
+    :param low: lower bound of both coordinates
+    :param high: upper bound of both coordinates
+    :param sizes: the circles' radii, in placement order
+    :param obstacles: the obstacles' centres
+    :param obstacle_size: the obstacles' radius
+    :return: one centre per circle (see :func:`sample_clear_position`)
+    """
+    placed: list[np.ndarray] = []
+    for i, size in enumerate(sizes):
+        gaps = [size + obstacle_size] * len(obstacles) + [size + other for other in sizes[:i]]
+        placed.append(sample_clear_position(np_random, low, high, obstacles + placed, gaps))
+    return placed
+
+
 class ArenaScenario(BaseScenario):
     """Base class of the scenarios: an MPE :class:`BaseScenario` that builds an :class:`ArenaWorld`.
 
@@ -110,6 +145,19 @@ class ArenaScenario(BaseScenario):
             entity.state.p_vel = np.zeros(2)
             if isinstance(entity, Agent):
                 entity.state.c = np.zeros(0)
+
+    @staticmethod
+    def relative_observation(agent: Agent, entities: list[Entity], *extra: np.ndarray) -> np.ndarray:
+        """``[own velocity, own position, positions of entities relative to the agent, *extra]``.
+
+        :param agent: the observing agent
+        :param entities: the entities it sees, in observation order (``agent`` itself is skipped if listed)
+        :param extra: further arrays appended as they are
+        :return: the observation
+        """
+        pos = agent.state.p_pos
+        relative = [entity.state.p_pos - pos for entity in entities if entity is not agent]
+        return np.concatenate([agent.state.p_vel, pos, *relative, *extra])
 
     def agent_rewards(self, world: ArenaWorld) -> np.ndarray:
         """The rewards of all learning agents in order, computed at once (the env calls this after each step)."""

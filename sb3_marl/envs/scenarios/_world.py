@@ -9,6 +9,8 @@ for the walls of a bounded arena (see :class:`ArenaWorld`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from mpe2._mpe_utils.core import Agent, Entity, Landmark, World
 
@@ -29,6 +31,26 @@ class ArenaAgent(Agent):
         self.name = name
         self.label = label
         self.silent = True
+
+
+def make_agents(
+    prefix: str, n: int, size: float, accel: float, max_speed: float, color: np.ndarray, labelled: bool = True
+) -> list[ArenaAgent]:
+    """``n`` agents named ``{prefix}_{i}`` with the same physics and colour.
+
+    :param prefix: start of the names
+    :param n: number of agents
+    :param size: radius
+    :param accel: acceleration (force of a full action)
+    :param max_speed: speed limit
+    :param color: RGB in [0, 1]
+    :param labelled: whether agent ``i`` is drawn with the label ``i``
+    :return: the agents, in index order
+    """
+    agents = [ArenaAgent(f"{prefix}_{i}", str(i) if labelled else "") for i in range(n)]
+    for agent in agents:
+        agent.size, agent.accel, agent.max_speed, agent.color = size, accel, max_speed, color
+    return agents
 
 
 class Target(Landmark):
@@ -91,10 +113,15 @@ class ArenaWorld(World):
     pushes a colliding entity back with MPE's contact law (penetration measured from the entity's rim), and
     since that soft force lets a fast entity sink in, the entity's centre is also kept inside the arena (its
     position clamped to the wall, its outward velocity zeroed).  ``wall_thickness`` is for drawing only.
+
+    :param agents: the agents, learning and scripted
+    :param landmarks: the immovable entities (targets, obstacles)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, agents: Sequence[Agent] = (), landmarks: Sequence[Landmark] = ()) -> None:
         super().__init__()
+        self.agents = list(agents)
+        self.landmarks = list(landmarks)
         self.bounds: np.ndarray | None = None
         self.wall_thickness = 0.2
 
@@ -150,3 +177,28 @@ def entity_positions(entities: list[Entity] | list[Agent] | list[Landmark]) -> n
 def entity_sizes(entities: list[Entity] | list[Agent] | list[Landmark]) -> np.ndarray:
     """The radii of ``entities`` as an ``(n,)`` array."""
     return np.array([entity.size for entity in entities], dtype=np.float64)
+
+
+def agent_collisions(
+    positions: np.ndarray, sizes: np.ndarray, obstacle_positions: np.ndarray, obstacle_sizes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per agent, how many other agents and how many obstacles it overlaps.
+
+    :param positions: the agents' centres ``(n, 2)``
+    :param sizes: the agents' radii ``(n,)``
+    :param obstacle_positions: the obstacles' centres ``(m, 2)``
+    :param obstacle_sizes: the obstacles' radii ``(m,)``
+    :return: the two counts, each ``(n,)``
+    """
+    others = circle_overlaps(positions, sizes, positions, sizes).sum(axis=1) - 1  # every agent overlaps itself
+    return others, circle_overlaps(positions, sizes, obstacle_positions, obstacle_sizes).sum(axis=1)
+
+
+def collision_pairs(others: np.ndarray, obstacles: np.ndarray) -> int:
+    """Number of overlapping agent-agent pairs plus overlapping agent-obstacle pairs.
+
+    :param others: per agent, how many other agents it overlaps (see :func:`agent_collisions`)
+    :param obstacles: per agent, how many obstacles it overlaps
+    :return: the count
+    """
+    return int(others.sum() // 2 + obstacles.sum())  # both agents of an overlapping pair count it

@@ -31,19 +31,22 @@ from sb3_marl.envs.scenarios._base import (
     ArenaParallelEnv,
     ArenaScenario,
     check_count,
+    check_non_negative,
     check_positive,
     move_force,
-    sample_clear_position,
+    sample_clear_positions,
 )
 from sb3_marl.envs.scenarios._world import (
     PREDATOR_COLOR,
     PREY_COLOR,
-    ArenaAgent,
     ArenaWorld,
     Obstacle,
+    agent_collisions,
     circle_overlaps,
+    collision_pairs,
     entity_positions,
     entity_sizes,
+    make_agents,
 )
 
 PreyPolicy = str | Callable[[np.ndarray], np.ndarray]
@@ -100,8 +103,7 @@ class PredatorPreyScenario(ArenaScenario):
             predator_accel=predator_accel, predator_max_speed=predator_max_speed, prey_size=prey_size, prey_accel=prey_accel,
             prey_max_speed=prey_max_speed,
         )
-        if collision_penalty < 0:
-            raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty}")
+        check_non_negative("collision_penalty", collision_penalty)
         if not callable(prey_policy) and prey_policy not in PREY_POLICIES:
             raise ValueError(f"prey_policy must be one of {PREY_POLICIES} or a callable obs -> action, got {prey_policy!r}")
         self.n_predators = n_predators
@@ -124,52 +126,39 @@ class PredatorPreyScenario(ArenaScenario):
 
     def make_world(self) -> ArenaWorld:
         """Create predators, prey and obstacles (positions are set by ``reset_world``)."""
-        world = ArenaWorld()
-        world.dim_c = 0
-        self.predators = [ArenaAgent(f"predator_{i}", str(i)) for i in range(self.n_predators)]
-        for agent in self.predators:
-            agent.size, agent.accel, agent.max_speed = self.predator_size, self.predator_accel, self.predator_max_speed
-            agent.color = PREDATOR_COLOR
-        self.prey = [ArenaAgent(f"prey_{i}") for i in range(self.n_prey)]
+        self.predators = make_agents(
+            "predator", self.n_predators, self.predator_size, self.predator_accel, self.predator_max_speed, PREDATOR_COLOR
+        )
+        self.prey = make_agents(
+            "prey", self.n_prey, self.prey_size, self.prey_accel, self.prey_max_speed, PREY_COLOR, labelled=False
+        )
         for agent in self.prey:
-            agent.size, agent.accel, agent.max_speed = self.prey_size, self.prey_accel, self.prey_max_speed
-            agent.color = PREY_COLOR
             agent.action_callback = self._prey_action
         self.obstacles = [Obstacle(f"obstacle_{i}", self.obstacle_size) for i in range(self.n_obstacles)]
-        world.agents = [*self.predators, *self.prey]
-        world.landmarks = list(self.obstacles)
+        # The radii never change: computed once for the per-step reward.
         self._predator_sizes = entity_sizes(self.predators)
         self._prey_sizes = entity_sizes(self.prey)
         self._obstacle_sizes = entity_sizes(self.obstacles)
-        return world
+        return ArenaWorld([*self.predators, *self.prey], self.obstacles)
 
     def reset_world(self, world: ArenaWorld, np_random: np.random.Generator) -> None:
         """Place obstacles, then predators and prey clear of the obstacles and of each other, at random."""
         self._np_random = np_random
         obstacles = [np_random.uniform(-self.obstacle_range, self.obstacle_range, 2) for _ in self.obstacles]
-        placed: list[np.ndarray] = []
-        placed_sizes: list[float] = []
-        for agent in world.agents:
-            gaps = [agent.size + self.obstacle_size] * len(obstacles) + [agent.size + size for size in placed_sizes]
-            placed.append(sample_clear_position(np_random, -self.spawn_range, self.spawn_range, obstacles + placed, gaps))
-            placed_sizes.append(agent.size)
+        sizes = [agent.size for agent in world.agents]
+        placed = sample_clear_positions(np_random, -self.spawn_range, self.spawn_range, sizes, obstacles, self.obstacle_size)
         self.place([*world.agents, *self.obstacles], placed + obstacles)
 
     def observation(self, agent: Agent, world: ArenaWorld) -> np.ndarray:
         """A predator's observation (see the module docstring); for prey see :meth:`prey_observation`."""
         if agent in self.prey:
             return self.prey_observation(agent)
-        pos = agent.state.p_pos
-        relative = [obstacle.state.p_pos - pos for obstacle in self.obstacles]
-        relative += [other.state.p_pos - pos for other in self.predators if other is not agent]
-        relative += [prey.state.p_pos - pos for prey in self.prey]
-        return np.concatenate([agent.state.p_vel, pos, *relative, *[prey.state.p_vel for prey in self.prey]])
+        entities = [*self.obstacles, *self.predators, *self.prey]
+        return self.relative_observation(agent, entities, *[prey.state.p_vel for prey in self.prey])
 
     def prey_observation(self, prey: Agent) -> np.ndarray:
         """``[vel, pos, obstacles - pos, predators - pos, other prey - pos]``: the input of a callable prey policy."""
-        pos = prey.state.p_pos
-        others = [*self.obstacles, *self.predators, *[other for other in self.prey if other is not prey]]
-        return np.concatenate([prey.state.p_vel, pos, *[other.state.p_pos - pos for other in others]])
+        return self.relative_observation(prey, [*self.obstacles, *self.predators, *self.prey])
 
     def escape_action(self, prey: Agent) -> np.ndarray:
         """The escape heuristic: full speed away from the nearest predator, back inside beyond ``ESCAPE_BOUND``."""
@@ -202,9 +191,8 @@ class PredatorPreyScenario(ArenaScenario):
         predators = entity_positions(self.predators)
         sizes = self._predator_sizes
         captures = circle_overlaps(predators, sizes, entity_positions(self.prey), self._prey_sizes).sum()
-        pairs = np.triu(circle_overlaps(predators, sizes, predators, sizes), k=1).sum()
-        hits = circle_overlaps(predators, sizes, entity_positions(self.obstacles), self._obstacle_sizes).sum()
-        return int(captures), int(pairs + hits)
+        collisions = agent_collisions(predators, sizes, entity_positions(self.obstacles), self._obstacle_sizes)
+        return int(captures), collision_pairs(*collisions)
 
     def global_reward(self, world: ArenaWorld) -> float:
         """``capture_reward`` per capture minus ``collision_penalty`` per collision (see :meth:`counts`)."""

@@ -18,22 +18,12 @@ from __future__ import annotations
 import numpy as np
 from mpe2._mpe_utils.core import Agent
 
-from sb3_marl.envs.scenarios._base import ArenaParallelEnv, ArenaScenario, check_count, check_positive
-from sb3_marl.envs.scenarios._world import (
-    AGENT_COLOR,
-    ArenaAgent,
-    ArenaWorld,
-    Obstacle,
-    Target,
-    circle_overlaps,
-    entity_positions,
-    entity_sizes,
-    wall_distances,
-)
-from sb3_marl.envs.scenarios.tunnel import TunnelScenario, row_positions
+from sb3_marl.envs.scenarios._base import ArenaParallelEnv, check_positive
+from sb3_marl.envs.scenarios._world import ArenaWorld, entity_positions, wall_distances
+from sb3_marl.envs.scenarios.tunnel import TunnelLayout, row_positions
 
 
-class SimpleTunnelScenario(ArenaScenario):
+class SimpleTunnelScenario(TunnelLayout):
     """Walled tunnel in which agent ``i`` must reach target ``i`` at the opposite end.
 
     :param n_agents: number of agents (and targets)
@@ -52,6 +42,7 @@ class SimpleTunnelScenario(ArenaScenario):
     """
 
     reward_type = "individual"
+    labelled_targets = True
 
     def __init__(
         self,
@@ -69,58 +60,28 @@ class SimpleTunnelScenario(ArenaScenario):
         target_size: float = 0.05,
         collision_penalty: float = 1.0,
     ) -> None:
-        check_count(1, n_agents=n_agents)
         check_positive(
-            obstacle_size=obstacle_size, obstacle_offset=obstacle_offset, row_half_width=row_half_width, end_y=end_y,
-            arena_half_width=arena_half_width, arena_half_height=arena_half_height, wall_thickness=wall_thickness,
-            agent_size=agent_size, agent_accel=agent_accel, agent_max_speed=agent_max_speed, target_size=target_size,
+            end_y=end_y, arena_half_width=arena_half_width, arena_half_height=arena_half_height, wall_thickness=wall_thickness
         )
-        if TunnelScenario.gap_width_for(obstacle_offset, obstacle_size) <= 0:
-            raise ValueError(f"obstacle_offset={obstacle_offset} <= obstacle_size={obstacle_size} closes the tunnel")
+        super().__init__(
+            n_agents, obstacle_size, obstacle_offset, row_half_width, agent_size=agent_size, agent_accel=agent_accel,
+            agent_max_speed=agent_max_speed, target_size=target_size, collision_penalty=collision_penalty,
+        )
         if row_half_width + agent_size > arena_half_width or end_y + agent_size > arena_half_height:
             raise ValueError("Agents must start inside the walls: row_half_width / end_y + agent_size exceed the arena")
-        if collision_penalty < 0:
-            raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty}")
-        self.n_agents = n_agents
-        self.obstacle_size = obstacle_size
-        self.obstacle_offset = obstacle_offset
-        self.row_half_width = row_half_width
         self.end_y = end_y
         self.arena_half_width = arena_half_width
         self.arena_half_height = arena_half_height
         self.wall_thickness = wall_thickness
-        self.agent_size = agent_size
-        self.agent_accel = agent_accel
-        self.agent_max_speed = agent_max_speed
-        self.target_size = target_size
-        self.collision_penalty = collision_penalty
         self.view_range = max(arena_half_width, arena_half_height) + wall_thickness
-
-    @property
-    def gap_width(self) -> float:
-        """Width of the passage between the two obstacles (0.4 by default)."""
-        return TunnelScenario.gap_width_for(self.obstacle_offset, self.obstacle_size)
 
     def make_world(self) -> ArenaWorld:
         """Create agents, their targets, the two obstacles and the four walls."""
-        world = ArenaWorld()
-        world.dim_c = 0
-        self.agents = [ArenaAgent(f"agent_{i}", str(i)) for i in range(self.n_agents)]
-        for agent in self.agents:
-            agent.size = self.agent_size
-            agent.accel = self.agent_accel
-            agent.max_speed = self.agent_max_speed
-            agent.color = AGENT_COLOR
-        self.targets = [Target(f"target_{i}", self.target_size, str(i)) for i in range(self.n_agents)]
-        self.obstacles = [Obstacle(f"obstacle_{i}", self.obstacle_size) for i in range(2)]
-        world.agents = list(self.agents)
-        world.landmarks = [*self.targets, *self.obstacles]
+        world = super().make_world()
         world.bounds = np.array([self.arena_half_width, self.arena_half_height])
         world.wall_thickness = self.wall_thickness
         self._bounds = world.bounds
         self._index = {agent.name: i for i, agent in enumerate(self.agents)}
-        self._agent_sizes = entity_sizes(self.agents)
-        self._obstacle_sizes = entity_sizes(self.obstacles)
         return world
 
     def start_positions(self) -> list[np.ndarray]:
@@ -132,28 +93,14 @@ class SimpleTunnelScenario(ArenaScenario):
         """Target ``i`` is agent ``i``'s start mirrored to the other end."""
         return [np.array([p[0], -p[1]]) for p in self.start_positions()]
 
-    def reset_world(self, world: ArenaWorld, np_random: np.random.Generator) -> None:
-        """Put every entity at its fixed place (the layout does not depend on the seed)."""
-        self.place(self.agents, self.start_positions())
-        self.place(self.targets, self.target_positions())
-        self.place(self.obstacles, [np.array([-self.obstacle_offset, 0.0]), np.array([self.obstacle_offset, 0.0])])
-
     def observation(self, agent: Agent, world: ArenaWorld) -> np.ndarray:
         """``[vel, pos, own target - pos, obstacles - pos, other agents - pos]``."""
-        index = self._index[agent.name]
-        pos = agent.state.p_pos
-        relative = [self.targets[index].state.p_pos - pos]
-        relative += [obstacle.state.p_pos - pos for obstacle in self.obstacles]
-        relative += [other.state.p_pos - pos for other in self.agents if other is not agent]
-        return np.concatenate([agent.state.p_vel, pos, *relative])
+        return self.relative_observation(agent, [self.targets[self._index[agent.name]], *self.obstacles, *self.agents])
 
     def collisions(self) -> np.ndarray:
         """Per agent, how many other agents, obstacles and walls it overlaps."""
-        agents = entity_positions(self.agents)
-        sizes = self._agent_sizes
-        others = circle_overlaps(agents, sizes, agents, sizes).sum(axis=1) - 1
-        obstacles = circle_overlaps(agents, sizes, entity_positions(self.obstacles), self._obstacle_sizes).sum(axis=1)
-        walls = (wall_distances(agents, self._bounds) < sizes[:, None]).sum(axis=1)
+        others, obstacles = self.agent_collisions()
+        walls = (wall_distances(entity_positions(self.agents), self._bounds) < self._agent_sizes[:, None]).sum(axis=1)
         return others + obstacles + walls
 
     def agent_rewards(self, world: ArenaWorld) -> np.ndarray:

@@ -14,98 +14,35 @@ from __future__ import annotations
 import numpy as np
 from mpe2._mpe_utils.core import Agent
 
-from sb3_marl.envs.scenarios._base import ArenaParallelEnv, ArenaScenario, check_count, check_positive, sample_clear_position
-from sb3_marl.envs.scenarios._world import (
-    AGENT_COLOR,
-    ArenaAgent,
-    ArenaWorld,
-    Obstacle,
-    Target,
-    circle_overlaps,
-    entity_positions,
-    entity_sizes,
+from sb3_marl.envs.scenarios._base import (
+    ArenaParallelEnv,
+    check_count,
+    check_positive,
+    sample_clear_position,
+    sample_clear_positions,
 )
+from sb3_marl.envs.scenarios._targets import TargetsScenario
+from sb3_marl.envs.scenarios._world import ArenaWorld, collision_pairs, entity_positions
 
 #: obstacle count of the paper's spread scenarios by number of agents
 PAPER_OBSTACLES = {3: 2, 6: 3, 9: 5}
 
 
-class CoverageScenario(ArenaScenario):
-    """N agents, N targets, M obstacles and the team coverage reward shared by spread and tunnel.
+class CoverageScenario(TargetsScenario):
+    """The team coverage reward and the observation shared by spread and tunnel.
 
-    Subclasses place the entities in ``reset_world``.
-
-    :param n_agents: number of agents and of targets
-    :param n_obstacles: number of obstacles
-    :param obstacle_size: radius of the obstacles
-    :param agent_size: radius of the agents
-    :param agent_accel: acceleration of the agents (force of a full action)
-    :param agent_max_speed: speed limit of the agents
-    :param target_size: radius of the targets (drawing only: targets do not collide)
-    :param collision_penalty: penalty per overlapping pair and step
+    Subclasses place the entities in ``layout``; the arguments are those of :class:`TargetsScenario`.
     """
 
     reward_type = "team"
 
-    def __init__(
-        self,
-        n_agents: int,
-        n_obstacles: int,
-        obstacle_size: float,
-        agent_size: float = 0.1,
-        agent_accel: float = 4.0,
-        agent_max_speed: float = 1.3,
-        target_size: float = 0.05,
-        collision_penalty: float = 1.0,
-    ) -> None:
-        check_count(1, n_agents=n_agents)
-        check_count(0, n_obstacles=n_obstacles)
-        check_positive(
-            obstacle_size=obstacle_size, agent_size=agent_size, agent_accel=agent_accel, agent_max_speed=agent_max_speed,
-            target_size=target_size,
-        )
-        if collision_penalty < 0:
-            raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty}")
-        self.n_agents = n_agents
-        self.n_obstacles = n_obstacles
-        self.obstacle_size = obstacle_size
-        self.agent_size = agent_size
-        self.agent_accel = agent_accel
-        self.agent_max_speed = agent_max_speed
-        self.target_size = target_size
-        self.collision_penalty = collision_penalty
-
-    def make_world(self) -> ArenaWorld:
-        """Create the agents, targets and obstacles (positions are set by ``reset_world``)."""
-        world = ArenaWorld()
-        world.dim_c = 0
-        self.agents = [ArenaAgent(f"agent_{i}", str(i)) for i in range(self.n_agents)]
-        for agent in self.agents:
-            agent.size = self.agent_size
-            agent.accel = self.agent_accel
-            agent.max_speed = self.agent_max_speed
-            agent.color = AGENT_COLOR
-        self.targets = [Target(f"target_{i}", self.target_size) for i in range(self.n_agents)]
-        self.obstacles = [Obstacle(f"obstacle_{i}", self.obstacle_size) for i in range(self.n_obstacles)]
-        world.agents = list(self.agents)
-        world.landmarks = [*self.targets, *self.obstacles]
-        self._agent_sizes = entity_sizes(self.agents)
-        self._obstacle_sizes = entity_sizes(self.obstacles)
-        return world
-
     def observation(self, agent: Agent, world: ArenaWorld) -> np.ndarray:
         """``[vel, pos, targets - pos, obstacles - pos, other agents - pos]``."""
-        pos = agent.state.p_pos
-        relative = [entity.state.p_pos - pos for entity in [*self.targets, *self.obstacles]]
-        relative += [other.state.p_pos - pos for other in self.agents if other is not agent]
-        return np.concatenate([agent.state.p_vel, pos, *relative])
+        return self.relative_observation(agent, [*self.targets, *self.obstacles, *self.agents])
 
     def collisions(self) -> int:
         """Number of overlapping agent-agent pairs plus overlapping agent-obstacle pairs."""
-        agents = entity_positions(self.agents)
-        pairs = np.triu(circle_overlaps(agents, self._agent_sizes, agents, self._agent_sizes), k=1).sum()
-        hits = circle_overlaps(agents, self._agent_sizes, entity_positions(self.obstacles), self._obstacle_sizes).sum()
-        return int(pairs + hits)
+        return collision_pairs(*self.agent_collisions())
 
     def coverage_distance(self) -> float:
         """Sum over targets of the distance to the nearest agent."""
@@ -130,7 +67,7 @@ class SpreadScenario(CoverageScenario):
     :param obstacle_size: radius of the obstacles
     :param spawn_range: half-width of the square where entities are placed
     :param kwargs: ``agent_size``, ``agent_accel``, ``agent_max_speed``, ``target_size``, ``collision_penalty``
-        of :class:`CoverageScenario`
+        of :class:`~sb3_marl.envs.scenarios._targets.TargetsScenario`
     """
 
     def __init__(
@@ -149,19 +86,14 @@ class SpreadScenario(CoverageScenario):
         self.spawn_range = spawn_range
         self.view_range = spawn_range + 0.2
 
-    def reset_world(self, world: ArenaWorld, np_random: np.random.Generator) -> None:
-        """Place obstacles, agents and targets at random (see the class docstring)."""
+    def layout(self, np_random: np.random.Generator) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+        """Draw obstacles, agents and targets at random (see the class docstring)."""
         low, high = -self.spawn_range, self.spawn_range
         obstacles = [np_random.uniform(low, high, 2) for _ in self.obstacles]
-        agents: list[np.ndarray] = []
-        for _ in self.agents:
-            gaps = [self.agent_size + self.obstacle_size] * len(obstacles) + [2 * self.agent_size] * len(agents)
-            agents.append(sample_clear_position(np_random, low, high, obstacles + agents, gaps))
+        agents = sample_clear_positions(np_random, low, high, [self.agent_size] * self.n_agents, obstacles, self.obstacle_size)
         target_gaps = [self.agent_size + self.obstacle_size] * len(obstacles)
         targets = [sample_clear_position(np_random, low, high, obstacles, target_gaps) for _ in self.targets]
-        self.place(self.obstacles, obstacles)
-        self.place(self.agents, agents)
-        self.place(self.targets, targets)
+        return agents, targets, obstacles
 
 
 class SpreadEnv(ArenaParallelEnv):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from sb3_marl.envs.scenarios._base import ArenaParallelEnv, check_positive
-from sb3_marl.envs.scenarios._world import ArenaWorld
+from sb3_marl.envs.scenarios._targets import TargetsScenario
 from sb3_marl.envs.scenarios.spread import CoverageScenario
 
 
@@ -28,28 +28,22 @@ def row_positions(n: int, half_width: float, y: float) -> list[np.ndarray]:
     return [np.array([x, y]) for x in xs]
 
 
-class TunnelScenario(CoverageScenario):
-    """Fixed layout: agents in a row at ``start_y``, targets in a row at ``target_y``, two obstacles at ``(+-offset, 0)``.
+class TunnelLayout(TargetsScenario):
+    """The fixed layout of tunnel and simple tunnel: two obstacles at ``(+-obstacle_offset, 0)`` leave a gap
+    around ``x = 0`` between agents and targets placed in rows.
+
+    Subclasses give :meth:`start_positions` and :meth:`target_positions`.
 
     :param n_agents: number of agents and of targets
     :param obstacle_size: radius of the two obstacles
     :param obstacle_offset: distance of the obstacle centres from ``x = 0``
     :param row_half_width: agents and targets are spread over ``[-row_half_width, row_half_width]``
-    :param start_y: height of the agents' row
-    :param target_y: height of the targets' row
     :param kwargs: ``agent_size``, ``agent_accel``, ``agent_max_speed``, ``target_size``, ``collision_penalty``
-        of :class:`CoverageScenario`
+        of :class:`~sb3_marl.envs.scenarios._targets.TargetsScenario`
     """
 
     def __init__(
-        self,
-        n_agents: int = 3,
-        obstacle_size: float = 0.8,
-        obstacle_offset: float = 1.0,
-        row_half_width: float = 0.9,
-        start_y: float = -0.9,
-        target_y: float = 0.9,
-        **kwargs: float,
+        self, n_agents: int, obstacle_size: float, obstacle_offset: float, row_half_width: float, **kwargs: float
     ) -> None:
         super().__init__(n_agents, 2, obstacle_size, **kwargs)
         check_positive(obstacle_offset=obstacle_offset, row_half_width=row_half_width)
@@ -57,9 +51,6 @@ class TunnelScenario(CoverageScenario):
             raise ValueError(f"obstacle_offset={obstacle_offset} <= obstacle_size={obstacle_size} closes the tunnel")
         self.obstacle_offset = obstacle_offset
         self.row_half_width = row_half_width
-        self.start_y = start_y
-        self.target_y = target_y
-        self.view_range = max(row_half_width, abs(start_y), abs(target_y)) + 0.3
 
     @staticmethod
     def gap_width_for(obstacle_offset: float, obstacle_size: float) -> float:
@@ -73,17 +64,53 @@ class TunnelScenario(CoverageScenario):
 
     def start_positions(self) -> list[np.ndarray]:
         """The agents' start positions, in agent order."""
+        raise NotImplementedError
+
+    def target_positions(self) -> list[np.ndarray]:
+        """The targets' positions, in target order."""
+        raise NotImplementedError
+
+    def layout(self, np_random: np.random.Generator) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+        """The fixed places (the layout does not depend on the seed)."""
+        obstacles = [np.array([-self.obstacle_offset, 0.0]), np.array([self.obstacle_offset, 0.0])]
+        return self.start_positions(), self.target_positions(), obstacles
+
+
+class TunnelScenario(TunnelLayout, CoverageScenario):
+    """Fixed layout: agents in a row at ``start_y``, targets in a row at ``target_y``, two obstacles at ``(+-offset, 0)``.
+
+    :param n_agents: number of agents and of targets
+    :param obstacle_size: radius of the two obstacles
+    :param obstacle_offset: distance of the obstacle centres from ``x = 0``
+    :param row_half_width: agents and targets are spread over ``[-row_half_width, row_half_width]``
+    :param start_y: height of the agents' row
+    :param target_y: height of the targets' row
+    :param kwargs: ``agent_size``, ``agent_accel``, ``agent_max_speed``, ``target_size``, ``collision_penalty``
+        of :class:`~sb3_marl.envs.scenarios._targets.TargetsScenario`
+    """
+
+    def __init__(
+        self,
+        n_agents: int = 3,
+        obstacle_size: float = 0.8,
+        obstacle_offset: float = 1.0,
+        row_half_width: float = 0.9,
+        start_y: float = -0.9,
+        target_y: float = 0.9,
+        **kwargs: float,
+    ) -> None:
+        super().__init__(n_agents, obstacle_size, obstacle_offset, row_half_width, **kwargs)
+        self.start_y = start_y
+        self.target_y = target_y
+        self.view_range = max(row_half_width, abs(start_y), abs(target_y)) + 0.3
+
+    def start_positions(self) -> list[np.ndarray]:
+        """The agents' start positions, in agent order."""
         return row_positions(self.n_agents, self.row_half_width, self.start_y)
 
     def target_positions(self) -> list[np.ndarray]:
         """The targets' positions."""
         return row_positions(self.n_agents, self.row_half_width, self.target_y)
-
-    def reset_world(self, world: ArenaWorld, np_random: np.random.Generator) -> None:
-        """Put every entity at its fixed place (the layout does not depend on the seed)."""
-        self.place(self.agents, self.start_positions())
-        self.place(self.targets, self.target_positions())
-        self.place(self.obstacles, [np.array([-self.obstacle_offset, 0.0]), np.array([self.obstacle_offset, 0.0])])
 
 
 class TunnelEnv(ArenaParallelEnv):
