@@ -144,7 +144,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         """Every env the algorithm is given (at creation, ``set_env`` and ``load``) becomes a multi-agent VecEnv."""
         return BaseAlgorithm._wrap_env(to_multiagent_vec_env(env), verbose, monitor_wrapper=False)
 
-    def _check_layout(self, env: MultiAgentVecEnv) -> None:
+    def _check_env(self, env: MultiAgentVecEnv) -> None:
         if self.agent_layout is not None and env.layout != self.agent_layout:
             raise ValueError(
                 f"The env has {env.layout.describe()}, but the model was built for {self.agent_layout.describe()}. "
@@ -160,7 +160,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         """
         venv = self._wrap_env(env, self.verbose)
         assert isinstance(venv, MultiAgentVecEnv)
-        self._check_layout(venv)
+        self._check_env(venv)
         super().set_env(venv, force_reset=force_reset)
         if force_reset:
             self._last_state = None
@@ -171,7 +171,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         self.set_random_seed(self.seed)
         if self.env is not None:
-            self._check_layout(self.env)
+            self._check_env(self.env)
         assert self.agent_layout is not None, "A model needs an env or a saved agent layout"
         n_copies = self.n_envs // self.agent_layout.n_agents
         if self.replay_buffer is None:

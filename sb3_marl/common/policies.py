@@ -179,7 +179,7 @@ class MultiAgentPolicy(BasePolicy):
         self.action_mask = layout.action_mask()
 
         self.actor = MultiAgentActor(layout, actor_arch, activation_fn)
-        self.critic = MultiAgentCritic(layout, critic_mode, critic_arch, activation_fn, n_critics)
+        self.critic = self._make_critic(critic_arch)
         self.actor_target = copy.deepcopy(self.actor)
         self.critic_target = copy.deepcopy(self.critic)
         for target in (self.actor_target, self.critic_target):
@@ -191,6 +191,10 @@ class MultiAgentPolicy(BasePolicy):
         critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
         self.actor.optimizer = self.optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
         self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
+
+    def _make_critic(self, net_arch: list[int]) -> nn.Module:
+        """The critics (subclasses build others, e.g. FACMAC's mixed utilities)."""
+        return MultiAgentCritic(self.layout, self.critic_mode, net_arch, self.activation_fn, self.n_critics)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -1,0 +1,123 @@
+"""FACMAC's critic: per-agent utilities Q_a(o_a, u_a) mixed into Q_tot by a state-conditioned network."""
+
+from typing import Any
+
+import torch as th
+from torch import nn
+
+from sb3_marl.common.policies import MultiAgentCritic, MultiAgentPolicy
+from sb3_marl.common.vec_env import AgentLayout
+
+MIXERS = ("nonmonotonic", "monotonic", "vdn")
+
+
+class MixingNetwork(nn.Module):
+    """
+    The mixer g_psi(s, Q_1..Q_n) of FACMAC (Peng et al., 2021), with weights produced by hypernetworks on the
+    global state, as in QMIX: ``Q_tot = w2(s) . elu(W1(s) Q + b1(s)) + V(s)``.
+
+    :param n_agents: number of agents
+    :param state_dim: size of the global state
+    :param mixer: ``"nonmonotonic"`` (FACMAC's default: the hypernetworks' weights are used as they are),
+        ``"monotonic"`` (QMIX: absolute values, so Q_tot is non-decreasing in each Q_a) or ``"vdn"``
+        (Q_tot = sum of the Q_a; no parameters)
+    :param embed_dim: width of the mixing layer
+    :param hypernet_dim: hidden width of the hypernetworks
+    """
+
+    def __init__(self, n_agents: int, state_dim: int, mixer: str = "nonmonotonic", embed_dim: int = 32, hypernet_dim: int = 64):
+        super().__init__()
+        if mixer not in MIXERS:
+            raise ValueError(f"Unknown mixer {mixer!r}; expected one of {MIXERS}.")
+        self.mixer, self.n_agents, self.embed_dim = mixer, n_agents, embed_dim
+        if mixer == "vdn":
+            return
+        self.hyper_w1 = nn.Sequential(nn.Linear(state_dim, hypernet_dim), nn.ReLU(), nn.Linear(hypernet_dim, n_agents * embed_dim))
+        self.hyper_b1 = nn.Linear(state_dim, embed_dim)
+        self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, hypernet_dim), nn.ReLU(), nn.Linear(hypernet_dim, embed_dim))
+        self.value = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
+
+    def forward(self, agent_qs: th.Tensor, state: th.Tensor) -> th.Tensor:
+        """
+        :param agent_qs: (n_agents, batch) the agents' utilities
+        :param state: (batch, state_dim)
+        :return: Q_tot, (batch,)
+        """
+        if self.mixer == "vdn":
+            return agent_qs.sum(dim=0)
+        batch = state.shape[0]
+        w1 = self.hyper_w1(state).view(batch, self.n_agents, self.embed_dim)
+        w2 = self.hyper_w2(state).view(batch, self.embed_dim, 1)
+        if self.mixer == "monotonic":
+            w1, w2 = w1.abs(), w2.abs()
+        hidden = nn.functional.elu(th.bmm(agent_qs.t().unsqueeze(1), w1) + self.hyper_b1(state).unsqueeze(1))
+        return (th.bmm(hidden, w2).view(batch) + self.value(state).view(batch))
+
+
+class FactoredCritic(nn.Module):
+    """
+    Per-agent utilities Q_a(o_a, u_a), all agents in one call, and the mixer that combines them.
+
+    :param layout: the agents' sizes
+    :param net_arch: hidden layers of the utilities
+    :param activation_fn: activation of the utilities
+    :param mixer: see :class:`MixingNetwork`
+    :param mixing_embed_dim: width of the mixing layer
+    :param hypernet_dim: hidden width of the hypernetworks
+    """
+
+    def __init__(
+        self,
+        layout: AgentLayout,
+        net_arch: list[int],
+        activation_fn: type[nn.Module],
+        mixer: str = "nonmonotonic",
+        mixing_embed_dim: int = 32,
+        hypernet_dim: int = 64,
+    ):
+        super().__init__()
+        self.utilities = MultiAgentCritic(layout, "local", net_arch, activation_fn, n_critics=1)
+        self.mixer = MixingNetwork(layout.n_agents, layout.state_dim, mixer, mixing_embed_dim, hypernet_dim)
+
+    def forward(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        :param obs: (n_agents, batch, obs_dim)
+        :param state: (batch, state_dim)
+        :param actions: (n_agents, batch, act_dim), each agent's own action
+        :return: Q_tot, (batch,)
+        """
+        return self.mixer(self.utilities(obs, state, actions)[0], state)
+
+
+class FACMACPolicy(MultiAgentPolicy):
+    """
+    FACMAC's actors and factored critic (see :class:`~sb3_marl.common.policies.MultiAgentPolicy` for the other
+    parameters).
+
+    :param mixer: ``"nonmonotonic"`` (default), ``"monotonic"`` or ``"vdn"``
+    :param mixing_embed_dim: width of the mixing layer
+    :param hypernet_dim: hidden width of the hypernetworks
+    """
+
+    def __init__(
+        self,
+        *args: Any,
+        mixer: str = "nonmonotonic",
+        mixing_embed_dim: int = 32,
+        hypernet_dim: int = 64,
+        **kwargs: Any,
+    ):
+        # Set before the base class builds the critic with them.
+        self.mixer, self.mixing_embed_dim, self.hypernet_dim = mixer, mixing_embed_dim, hypernet_dim
+        super().__init__(*args, **kwargs)
+
+    def _make_critic(self, net_arch: list[int]) -> nn.Module:
+        return FactoredCritic(self.layout, net_arch, self.activation_fn, self.mixer, self.mixing_embed_dim, self.hypernet_dim)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update({"mixer": self.mixer, "mixing_embed_dim": self.mixing_embed_dim, "hypernet_dim": self.hypernet_dim})
+        return data
+
+
+MlpPolicy = FACMACPolicy

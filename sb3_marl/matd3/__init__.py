@@ -1,0 +1,3 @@
+from sb3_marl.matd3.matd3 import MATD3
+
+__all__ = ["MATD3"]
