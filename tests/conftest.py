@@ -2,9 +2,10 @@ import pytest
 import torch as th
 from mpe2 import simple_spread_v4, simple_tag_v4
 
-from sb3_marl import IDDPG, MADDPG, MADDPG_L
+from sb3_marl import IDDPG, MADDPG, MADDPG_L, MATD3
 
-ALGOS = [MADDPG, MADDPG_L, IDDPG]
+# The per-agent-critic algorithms (FACMAC needs a team reward: tests/test_facmac_matd3.py).
+ALGOS = [MADDPG, MADDPG_L, IDDPG, MATD3]
 # Tiny settings: these tests check behaviour, not performance.
 TINY = {"learning_starts": 50, "batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}}
 
@@ -15,8 +16,13 @@ def _one_thread():
     th.set_num_threads(1)
 
 
-def spread(n_agents: int = 3, max_cycles: int = 25):
-    return simple_spread_v4.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
+def spread(n_agents: int = 3, max_cycles: int = 25, local_ratio: float = 0.5):
+    return simple_spread_v4.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True, local_ratio=local_ratio)
+
+
+def team_spread(n_agents: int = 3, max_cycles: int = 25):
+    """Spread with the global reward only: every agent gets the team's reward."""
+    return spread(n_agents, max_cycles, local_ratio=0.0)
 
 
 def tag(max_cycles: int = 25):

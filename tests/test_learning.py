@@ -1,17 +1,20 @@
-"""MADDPG really learns: on 2-agent spread its greedy policy beats random actions by a clear margin.
+"""The algorithms really learn: on 2-agent spread their greedy policy beats random actions by a clear margin.
 
-Measured (5,000 env steps, 20 evaluation episodes, seeds 0-3): MADDPG -21 to -27 against random -43.6, a
-margin of 17-22. With the critic update switched off the same run scores -51 (worse than random), so the
-margin of 10 asserted here fails without learning.
+Measured (5,000 env steps, 20 evaluation episodes):
+
+- MADDPG, seeds 0-3: -21 to -27 against random -43.6, a margin of 17-22. With the critic update switched off the
+  same run scores -51 (worse than random), so the margin of 10 asserted here fails without learning.
+- MATD3, seeds 0-1: -27.4, -28.0 against -43.6 (margin 15-16).
+- FACMAC on the team-reward spread (local_ratio=0, larger returns), seeds 0-1, critic lr 1e-3: -57.7, -49.0
+  against random -86.2 (margin 28-37). With the paper's critic lr 1e-2 it diverged (-166 at 5k, -176 at 10k).
 """
 
 import numpy as np
-from conftest import spread
+import pytest
+from conftest import spread, team_spread
 
-from sb3_marl import MADDPG, evaluate_policy
+from sb3_marl import FACMAC, MADDPG, MATD3, evaluate_policy
 from sb3_marl.envs import make_vec_env
-
-MARGIN = 10.0
 
 
 class RandomPolicy:
@@ -19,24 +22,34 @@ class RandomPolicy:
         return np.random.uniform(0.0, 1.0, (len(obs), 5)).astype(np.float32), state
 
 
-def test_maddpg_beats_random_on_spread():
+@pytest.mark.parametrize(
+    "algo,env_maker,margin,kwargs",
+    [
+        (MADDPG, spread, 10.0, {}),
+        (MATD3, spread, 8.0, {}),
+        (FACMAC, team_spread, 15.0, {"critic_learning_rate": 1e-3}),
+    ],
+    ids=["MADDPG", "MATD3", "FACMAC"],
+)
+def test_beats_random_on_spread(algo, env_maker, margin, kwargs):
     def env_fn():
-        return spread(n_agents=2, max_cycles=25)
+        return env_maker(n_agents=2, max_cycles=25)
 
     eval_env = make_vec_env(env_fn)
     np.random.seed(0)
     eval_env.seed(123)
     random_return, _ = evaluate_policy(RandomPolicy(), eval_env, n_eval_episodes=20)
 
-    model = MADDPG(
+    model = algo(
         "MlpPolicy",
         make_vec_env(env_fn, seed=0),
         learning_starts=1000,
         batch_size=128,
         seed=0,
         policy_kwargs={"net_arch": [64, 64]},
+        **kwargs,
     )
     model.learn(5000)
     eval_env.seed(123)  # the same episodes
-    maddpg_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=20)
-    assert maddpg_return > random_return + MARGIN, f"MADDPG {maddpg_return:.1f} vs random {random_return:.1f}"
+    learned_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=20)
+    assert learned_return > random_return + margin, f"{algo.__name__} {learned_return:.1f} vs random {random_return:.1f}"
