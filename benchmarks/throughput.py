@@ -5,8 +5,9 @@ batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N
 
 - ``steps/s``: env steps per second of ``learn()`` (buffer already past ``learning_starts``);
 - ``update ms``: one ``train(gradient_steps=1)`` call (sample + critic and actor steps + soft updates);
-- ``floor ms``: the same tensor math of one MADDPG update, written minimally in eager PyTorch outside the
-  library (plain tensors, no modules), including sampling, both Adam steps and the soft updates;
+- ``floor ms``: the same tensor math of one MADDPG update (so ``ratio`` is meaningful for MADDPG only), written
+  minimally in eager PyTorch outside the library (plain tensors, no modules), including sampling, both Adam steps
+  and the soft updates;
 - a profile of one env step: env, action selection, buffer add, buffer sample.
 
 Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000]``
@@ -23,21 +24,25 @@ import numpy as np
 import torch as th
 from mpe2 import simple_spread_v4
 
-from sb3_marl import IDDPG, MADDPG, MADDPG_L
+from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.envs import make_vec_env
 
 BATCH = 256
 HIDDEN = 64
 
 
-def make_env(n_agents: int):
-    return make_vec_env(lambda: simple_spread_v4.parallel_env(N=n_agents, max_cycles=100, continuous_actions=True), seed=0)
+def make_env(n_agents: int, local_ratio: float):
+    return make_vec_env(
+        lambda: simple_spread_v4.parallel_env(N=n_agents, max_cycles=100, continuous_actions=True, local_ratio=local_ratio),
+        seed=0,
+    )
 
 
 def build(algo, n_agents: int, warmup: int):
     model = algo(
         "MlpPolicy",
-        make_env(n_agents),
+        # FACMAC needs the team reward: spread's global reward only.
+        make_env(n_agents, local_ratio=0.0 if algo is FACMAC else 0.5),
         batch_size=BATCH,
         learning_starts=BATCH,
         train_freq=1,
@@ -183,7 +188,7 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/throughput.jsonl")
     args = parser.parse_args()
     th.set_num_threads(1)
-    algos = {"MADDPG": MADDPG, "MADDPG_L": MADDPG_L, "IDDPG": IDDPG}
+    algos = {"MADDPG": MADDPG, "MADDPG_L": MADDPG_L, "IDDPG": IDDPG, "MATD3": MATD3, "FACMAC": FACMAC}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     print(f"torch {th.__version__}, {th.get_num_threads()} thread, {platform.processor() or platform.machine()}")
     print(f"{'algo':9s} {'N':>2s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} {'ratio':>5s}  profile ms/step")
