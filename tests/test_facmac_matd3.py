@@ -113,7 +113,7 @@ def test_matd3_delays_actor_updates():
 def test_matd3_smooths_target_actions():
     model = MATD3("MlpPolicy", make_vec_env(spread, seed=0), target_policy_noise=1.0, target_noise_clip=0.05, **TINY)
     obs = th.zeros(3, 500, 18)
-    noisy = model._target_actions(obs)
+    noisy = model._target_actions((obs,))
     clean = model.actor_target(obs)
     diff = (noisy - clean).abs()
     assert diff.max() <= 0.05 + 1e-6 and (diff > 0).float().mean() > 0.9

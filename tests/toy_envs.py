@@ -63,3 +63,56 @@ class ToyEnv(ParallelEnv):
 
     def state(self):
         return np.concatenate([self.pos, [self.t]]).astype(np.float32)
+
+
+class CueEnv(ParallelEnv):
+    """
+    A memory task: each agent sees its cue (+1 or -1) only in the first step of an episode and is paid
+    ``-|action - cue|`` at every step. The global state holds the cues, so a centralised critic can learn the
+    task; a policy that reads only the current observation cannot do better than -1 per step after the first.
+
+    :param n_agents: number of agents
+    :param episode_len: steps per episode
+    """
+
+    metadata = {"name": "cue_v0", "render_modes": []}
+
+    def __init__(self, n_agents=2, episode_len=4):
+        self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
+        self.episode_len = episode_len
+        self.render_mode = None
+
+    @functools.cache  # noqa: B019
+    def observation_space(self, agent):
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent):
+        return spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def _obs(self):
+        visible = 1.0 if self.t == 0 else 0.0
+        time_left = self.t / self.episode_len
+        return {a: np.array([visible * self.cues[i], time_left], np.float32) for i, a in enumerate(self.agents)}
+
+    def reset(self, seed=None, options=None):
+        if seed is not None or not hasattr(self, "rng"):
+            self.rng = np.random.default_rng(seed)
+        self.agents = list(self.possible_agents)
+        self.cues = self.rng.choice([-1.0, 1.0], size=len(self.agents))
+        self.t = 0
+        return self._obs(), {a: {} for a in self.agents}
+
+    def step(self, actions):
+        rewards = {a: -abs(float(np.asarray(actions[a]).ravel()[0]) - self.cues[i]) for i, a in enumerate(self.agents)}
+        self.t += 1
+        obs = self._obs()
+        truncs = dict.fromkeys(self.agents, self.t >= self.episode_len)
+        terms = dict.fromkeys(self.agents, False)
+        infos = {a: {} for a in self.agents}
+        if self.t >= self.episode_len:
+            self.agents = []
+        return obs, rewards, terms, truncs, infos
+
+    def state(self):
+        return np.array([*self.cues, self.t / self.episode_len], np.float32)

@@ -115,6 +115,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         self, batch_inds: np.ndarray, env: VecNormalize | None = None
     ) -> MultiAgentReplayBufferSamples:
         env_inds = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        return self._gather(batch_inds, env_inds)
+
+    def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
+        """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
         idx = (batch_inds, env_inds)
 
         def agent_major(x: np.ndarray) -> th.Tensor:
@@ -122,12 +126,96 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             return th.as_tensor(np.ascontiguousarray(np.swapaxes(x, 0, 1)), device=self.device)
 
         dones = self.dones[idx] * (1.0 - self.timeouts[idx])
+        observations, next_observations = agent_major(self.observations[idx]), agent_major(self.next_observations[idx])
         return MultiAgentReplayBufferSamples(
-            observations=agent_major(self.observations[idx]),
+            observations=observations,
             actions=agent_major(self.actions[idx]),
-            next_observations=agent_major(self.next_observations[idx]),
+            next_observations=next_observations,
             states=th.as_tensor(self.states[idx], device=self.device),
             next_states=th.as_tensor(self.next_states[idx], device=self.device),
             dones=agent_major(dones),
             rewards=agent_major(self.rewards[idx]),
+            actor_inputs=(observations,),
+            next_actor_inputs=(next_observations,),
+        )
+
+
+class SequenceReplayBuffer(MultiAgentReplayBuffer):
+    """
+    The joint replay buffer for sequence actors: each step is stored once, as in
+    :class:`MultiAgentReplayBuffer`, and a sample also carries, for the observations and the next observations,
+    the window of the ``seq_len`` steps that end at it, gathered at sample time (memory does not grow with
+    ``seq_len``). Window positions before the episode's start, or older than the oldest step still stored (the
+    buffer's write boundary), are masked out and zero; the next window is the window shifted by one step.
+
+    :param seq_len: window length (1: the current step only)
+    :param kwargs: see :class:`MultiAgentReplayBuffer`
+    """
+
+    def __init__(self, *args: Any, seq_len: int = 5, **kwargs: Any):
+        if seq_len < 1:
+            raise ValueError(f"seq_len must be at least 1, got {seq_len}.")
+        super().__init__(*args, **kwargs)
+        self.seq_len = seq_len
+        self.episode_starts = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
+        self._next_is_start = np.ones(self.n_envs, dtype=bool)
+
+    @property
+    def nbytes(self) -> int:
+        return super().nbytes + self.episode_starts.nbytes
+
+    def reset_episodes(self) -> None:
+        """The env was reset: the next step of every copy starts an episode."""
+        self._next_is_start[:] = True
+
+    def add(  # type: ignore[override]
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+        state: np.ndarray,
+        next_state: np.ndarray,
+    ) -> None:
+        """Store one step of every env copy (see :meth:`MultiAgentReplayBuffer.add`) and where episodes start."""
+        self.episode_starts[self.pos] = self._next_is_start
+        self._next_is_start = np.asarray(done).reshape(self.n_envs, -1).all(axis=1)
+        super().add(obs, next_obs, action, reward, done, infos, state=state, next_state=next_state)
+
+    def window_mask(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :param batch_inds: (batch,) buffer positions of the current steps
+        :param env_inds: (batch,) their env copies
+        :return: the buffer positions of each window, (batch, seq_len) (oldest first, the current step last), and
+            the mask, True where the position holds a step of the same episode
+        """
+        offsets = np.arange(-(self.seq_len - 1), 1)  # -(seq_len - 1) .. 0
+        positions = (batch_inds[:, None] + offsets) % self.buffer_size
+        # How long ago each position was written (0: the newest step); older than the stored size = overwritten.
+        age = (self.pos - 1 - batch_inds) % self.buffer_size
+        size = self.buffer_size if self.full else self.pos
+        mask = (age[:, None] - offsets) < size
+        # A position belongs to the current episode unless an episode starts after it, within the window.
+        starts = self.episode_starts[positions, env_inds[:, None]]
+        later_start = np.flip(np.cumsum(np.flip(starts[:, 1:], axis=1), axis=1), axis=1) > 0
+        mask[:, :-1] &= ~later_start
+        return positions, mask
+
+    def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
+        """The joint transitions at these positions and copies, with the actors' windows."""
+        flat = super()._gather(batch_inds, env_inds)
+        positions, mask = self.window_mask(batch_inds, env_inds)
+        windows = self.observations[positions, env_inds[:, None]] * mask[:, :, None, None]  # (batch, seq, agents, obs)
+        next_windows = np.concatenate([windows[:, 1:], self.next_observations[batch_inds, env_inds][:, None]], axis=1)
+        next_mask = np.concatenate([mask[:, 1:], np.ones((len(batch_inds), 1), dtype=bool)], axis=1)
+
+        def windows_tensor(x: np.ndarray) -> th.Tensor:
+            # (batch, seq_len, n_agents, obs) -> (n_agents, batch, seq_len, obs)
+            return th.as_tensor(np.ascontiguousarray(x.transpose(2, 0, 1, 3)), device=self.device)
+
+        return flat._replace(
+            actor_inputs=(windows_tensor(windows), th.as_tensor(mask, device=self.device)),
+            next_actor_inputs=(windows_tensor(next_windows), th.as_tensor(next_mask, device=self.device)),
         )

@@ -15,8 +15,9 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_collect_more_steps, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_marl.common.buffers import MultiAgentReplayBuffer
+from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
 from sb3_marl.envs import make_vec_env
 
@@ -57,6 +58,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param verbose: 0 no output, 1 info, 2 debug
     :param device: PyTorch device
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
+    :param seq_len: window length of sequence policies ("LstmPolicy", "AttentionPolicy", "TransformerPolicy";
+        default 5); not used by "MlpPolicy"
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -92,6 +95,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         verbose: int = 0,
         device: th.device | str = "auto",
         seed: int | None = None,
+        seq_len: int | None = None,
         _init_setup_model: bool = True,
     ):
         if not 0.0 <= epsilon <= 1.0:
@@ -132,7 +136,20 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.critic_learning_rate = critic_learning_rate
         self.epsilon = epsilon
         self.noise_rate = noise_rate
+        is_sequence = issubclass(self.policy_class, SequencePolicy)
+        if seq_len is not None and (isinstance(seq_len, bool) or not isinstance(seq_len, int) or seq_len < 1):
+            raise ValueError(f"seq_len is the window length of sequence policies: an integer >= 1, got {seq_len!r}.")
+        if seq_len is not None and not is_sequence:
+            raise ValueError(
+                f"seq_len={seq_len} is for sequence policies (LstmPolicy, AttentionPolicy, TransformerPolicy), but the "
+                f"policy is {self.policy_class.__name__}, which reads the current step only."
+            )
+        if is_sequence and replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
+            raise TypeError(f"Sequence policies need a SequenceReplayBuffer, got {replay_buffer_class.__name__}.")
+        self.seq_len = seq_len if seq_len is not None else (5 if is_sequence else None)
         self._last_state: np.ndarray | None = None
+        # The rolling windows of sequence policies during training (not saved: rebuilt from the env).
+        self._policy_state: tuple[np.ndarray, ...] | None = None
         # Read off the env; a loaded model overwrites it with the saved one and `_setup_model` compares the two.
         self.agent_layout: AgentLayout | None = self.env.layout if self.env is not None else None
         if _init_setup_model:
@@ -174,8 +191,10 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             self._check_env(self.env)
         assert self.agent_layout is not None, "A model needs an env or a saved agent layout"
         n_copies = self.n_envs // self.agent_layout.n_agents
+        sequence_kwargs = {"seq_len": self.seq_len} if issubclass(self.policy_class, SequencePolicy) else {}
         if self.replay_buffer is None:
-            buffer_class = self.replay_buffer_class or MultiAgentReplayBuffer
+            default_buffer = SequenceReplayBuffer if sequence_kwargs else MultiAgentReplayBuffer
+            buffer_class = self.replay_buffer_class or default_buffer
             self.replay_buffer = buffer_class(
                 self.buffer_size,
                 self.observation_space,
@@ -183,6 +202,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 layout=self.agent_layout,
                 device=self.device,
                 n_envs=n_copies,
+                **sequence_kwargs,
                 **self.replay_buffer_kwargs,
             )
         self.policy = self.policy_class(
@@ -193,6 +213,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             critic_mode=self.critic_mode,
             critic_lr_schedule=self.critic_lr_schedule,
             n_critics=self.n_critics,
+            **sequence_kwargs,
             **self.policy_kwargs,
         )
         self.policy = self.policy.to(self.device)
@@ -209,7 +230,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         return ["policy", "actor.optimizer", "critic.optimizer"], []
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "actor", "critic", "actor_target", "critic_target", "_last_state"]
+        aliases = ["actor", "critic", "actor_target", "critic_target"]
+        return [*super()._excluded_save_params(), *aliases, "_last_state", "_policy_state"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Actor and critic follow their own schedules (``learning_rate`` and ``critic_learning_rate``)."""
@@ -264,9 +286,14 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         assert lay is not None and self._last_obs is not None
         shape = (self.n_copies, lay.n_agents, lay.max_act_dim)
         if self.num_timesteps < learning_starts:
+            # Sequence policies keep their windows rolling through the random warm-up.
+            obs = np.asarray(self._last_obs).reshape(self.n_copies, lay.n_agents, -1)
+            self._policy_state = self.policy.advance_state(obs, self._policy_state, self._last_episode_starts)
             scaled = np.random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
         else:
-            scaled = self.policy.scaled_actions(self._last_obs)
+            scaled, self._policy_state = self.policy.scaled_actions(
+                self._last_obs, self._policy_state, self._last_episode_starts
+            )
             if self.noise_rate > 0:
                 scaled = scaled + self.noise_rate * np.random.randn(*shape).astype(np.float32)
             if action_noise is not None:
@@ -295,6 +322,9 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         )
         if reset or self._last_state is None:
             self._last_state = self.env.get_state()
+            self._policy_state = None
+            if isinstance(self.replay_buffer, SequenceReplayBuffer):
+                self.replay_buffer.reset_episodes()
         return total_timesteps, callback
 
     def _store_transition(  # type: ignore[override]
@@ -384,6 +414,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
             self._update_info_buffer(infos, dones)
             self._store_transition(replay_buffer, buffer_actions, new_obs, rewards, dones, infos)
+            self._last_episode_starts = dones
             self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
             self._on_step()
 

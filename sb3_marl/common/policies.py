@@ -178,7 +178,7 @@ class MultiAgentPolicy(BasePolicy):
         #: (n_agents, act_dim): 1 on real action entries, 0 on padding
         self.action_mask = layout.action_mask()
 
-        self.actor = MultiAgentActor(layout, actor_arch, activation_fn)
+        self.actor = self._make_actor(actor_arch)
         self.critic = self._make_critic(critic_arch)
         self.actor_target = copy.deepcopy(self.actor)
         self.critic_target = copy.deepcopy(self.critic)
@@ -191,6 +191,10 @@ class MultiAgentPolicy(BasePolicy):
         critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
         self.actor.optimizer = self.optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
         self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
+
+    def _make_actor(self, net_arch: list[int]) -> nn.Module:
+        """The actors (sequence policies build sequence actors)."""
+        return MultiAgentActor(self.layout, net_arch, self.activation_fn)
 
     def _make_critic(self, net_arch: list[int]) -> nn.Module:
         """The critics (subclasses build others, e.g. FACMAC's mixed utilities)."""
@@ -229,19 +233,42 @@ class MultiAgentPolicy(BasePolicy):
         return self.actor(observation)
 
     # --- numpy boundary ----------------------------------------------------------------------------------
-    def scaled_actions(self, observation: np.ndarray) -> np.ndarray:
+    def advance_state(
+        self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, ...] | None:
+        """
+        The policy state after seeing ``observation`` (MLP policies have none; sequence policies roll their window).
+
+        :param observation: (n_copies, n_agents, obs_dim)
+        :param state: the previous state
+        :param episode_start: where an episode starts
+        :return: the new state
+        """
+        return None
+
+    def _actor_inputs(self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None) -> tuple[th.Tensor, ...]:
+        """The actor's inputs for (n_copies, n_agents, obs_dim) observations and the (advanced) state."""
+        return (th.as_tensor(observation, dtype=th.float32, device=self.device).transpose(0, 1),)
+
+    def scaled_actions(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """
         The actors' actions in [-1, 1] for VecEnv observations.
 
         :param observation: (n_copies * n_agents, obs_dim) or (n_copies, n_agents, obs_dim)
-        :return: (n_copies, n_agents, act_dim)
+        :param state: the policy state (sequence policies: the rolling windows), None at the start
+        :param episode_start: (n_copies * n_agents,) or (n_copies,): where an episode starts (resets the state)
+        :return: actions (n_copies, n_agents, act_dim) and the new state
         """
-        n_agents = self.layout.n_agents
-        obs = th.as_tensor(observation, dtype=th.float32, device=self.device)
-        obs = obs.reshape(-1, n_agents, obs.shape[-1])
+        obs = np.asarray(observation, dtype=np.float32).reshape(-1, self.layout.n_agents, self.layout.max_obs_dim)
+        state = self.advance_state(obs, state, episode_start)
         with th.no_grad():
-            actions = self.actor(obs.transpose(0, 1))  # (n_agents, n_copies, act_dim)
-        return actions.transpose(0, 1).cpu().numpy()
+            actions = self.actor(*self._actor_inputs(obs, state))  # (n_agents, n_copies, act_dim)
+        return actions.transpose(0, 1).cpu().numpy(), state
 
     def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
         """
@@ -274,8 +301,9 @@ class MultiAgentPolicy(BasePolicy):
 
         :param observation: the VecEnv's observations, (n_copies * n_agents, obs_dim), or one copy's
             ``{agent: obs}`` dict as a PettingZoo ``ParallelEnv`` returns it
-        :param state: unused by MLP policies (returned as is)
-        :param episode_start: unused by MLP policies
+        :param state: the policy state: None for MLP policies; for sequence policies the rolling window of each
+            env copy and agent (None at the start)
+        :param episode_start: where an episode starts, per slot or per copy (resets the window there)
         :param deterministic: unused (the policies are deterministic)
         :return: actions in the env's units, shaped like the observations (a dict for a dict), and the state
         """
@@ -289,7 +317,8 @@ class MultiAgentPolicy(BasePolicy):
             for a, agent in enumerate(lay.agents):
                 value = np.asarray(observation[agent], dtype=np.float32).ravel()
                 padded[0, a, : value.shape[0]] = value
-            actions = self.unscale_action(self.scaled_actions(padded))[0]
+            scaled, state = self.scaled_actions(padded, state, episode_start)
+            actions = self.unscale_action(scaled)[0]
             per_agent = zip(lay.agents, lay.act_dims, strict=True)
             return {agent: actions[a, :dim] for a, (agent, dim) in enumerate(per_agent)}, state
         obs = np.asarray(observation)
@@ -298,5 +327,6 @@ class MultiAgentPolicy(BasePolicy):
                 f"Observation of shape {obs.shape} does not fit {lay.n_agents} agents with observations of size "
                 f"{lay.max_obs_dim}: pass the VecEnv's observations, shaped (n_copies * n_agents, obs_dim)."
             )
-        actions = self.unscale_action(self.scaled_actions(obs))
+        scaled, state = self.scaled_actions(obs, state, episode_start)
+        actions = self.unscale_action(scaled)
         return actions.reshape(-1, lay.max_act_dim).astype(np.float32), state

@@ -122,3 +122,179 @@ class AgentCriticInput(nn.Module):
             return th.baddbmm(self.bias, own, self.own_weight)
         out = self.shared(shared) + self.bias
         return out if own is None else th.baddbmm(out, own, self.own_weight)
+
+
+class AgentLayerNorm(nn.Module):
+    """
+    LayerNorm over the last dimension with an affine transform per agent.
+
+    :param n_groups: number of agents
+    :param dim: normalised size
+    """
+
+    def __init__(self, n_groups: int, dim: int):
+        super().__init__()
+        self.weight = nn.Parameter(th.ones(n_groups, 1, dim))
+        self.bias = nn.Parameter(th.zeros(n_groups, 1, dim))
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """:param x: (n_groups, batch, dim)"""
+        return th.addcmul(self.bias, nn.functional.layer_norm(x, x.shape[-1:]), self.weight)
+
+
+def sinusoidal_positions(seq_len: int, dim: int) -> th.Tensor:
+    """
+    Sinusoidal position codes, (seq_len, dim), for windows whose last position is the current step: position k
+    gets the code of its distance to the current step, so the current step is coded alike at any episode time.
+    """
+    distance = th.arange(seq_len - 1, -1, -1, dtype=th.float32).unsqueeze(1)
+    freqs = th.exp(th.arange(0, dim, 2, dtype=th.float32) * (-math.log(10_000.0) / dim))
+    codes = th.zeros(seq_len, dim)
+    codes[:, 0::2] = th.sin(distance * freqs)
+    codes[:, 1::2] = th.cos(distance * freqs)[:, : dim // 2]
+    return codes
+
+
+class AgentLSTM(nn.Module):
+    """
+    An LSTM per agent over a window, all agents in one call per time step (windows are short: the loop is
+    over time, never over agents). Masked positions leave the state untouched, so left padding is skipped.
+
+    :param n_groups: number of agents
+    :param input_dim: input size
+    :param hidden_size: LSTM hidden size
+    """
+
+    def __init__(self, n_groups: int, input_dim: int, hidden_size: int):
+        super().__init__()
+        self.hidden_size = hidden_size
+        self.input_gates = AgentLinear(n_groups, input_dim, 4 * hidden_size)
+        self.hidden_gates = nn.Parameter(th.empty(n_groups, hidden_size, 4 * hidden_size))
+        for param in (self.input_gates.weight, self.input_gates.bias, self.hidden_gates):
+            _uniform_fan_in_(param, hidden_size)  # nn.LSTM's initialisation
+
+    def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        :param x: (n_groups, batch, seq_len, input_dim)
+        :param mask: (batch, seq_len), True on real steps
+        :return: the last hidden state, (n_groups, batch, hidden_size)
+        """
+        groups, batch, seq_len, _ = x.shape
+        gates_in = self.input_gates(x.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1)
+        h = x.new_zeros(groups, batch, self.hidden_size)
+        c = x.new_zeros(groups, batch, self.hidden_size)
+        keep = mask.unsqueeze(0).unsqueeze(-1)  # (1, batch, seq_len, 1)
+        for t in range(seq_len):
+            gates = th.baddbmm(gates_in[:, :, t], h, self.hidden_gates)
+            i, f, g, o = gates.chunk(4, dim=-1)
+            c_new = th.sigmoid(f) * c + th.sigmoid(i) * th.tanh(g)
+            h_new = th.sigmoid(o) * th.tanh(c_new)
+            h = th.where(keep[:, :, t], h_new, h)
+            c = th.where(keep[:, :, t], c_new, c)
+        return h
+
+
+class AgentAttentionBlock(nn.Module):
+    """
+    One (post-norm) self-attention block per agent: multi-head attention with residual and LayerNorm, then
+    optionally a feed-forward sub-layer with residual and LayerNorm (a Transformer encoder layer). Masked
+    positions are never attended to.
+
+    :param n_groups: number of agents
+    :param d_model: model width
+    :param n_heads: attention heads
+    :param ff_dim: feed-forward width (None: attention only)
+    :param dropout: dropout probability (active in training mode only)
+    """
+
+    def __init__(self, n_groups: int, d_model: int, n_heads: int, ff_dim: int | None, dropout: float):
+        super().__init__()
+        if d_model % n_heads != 0:
+            raise ValueError(f"The attention width {d_model} must be a multiple of the number of heads {n_heads}.")
+        self.n_heads, self.dropout = n_heads, dropout
+        self.qkv = AgentLinear(n_groups, d_model, 3 * d_model)
+        self.out = AgentLinear(n_groups, d_model, d_model)
+        self.norm1 = AgentLayerNorm(n_groups, d_model)
+        self.ff = (
+            nn.ModuleList([AgentLinear(n_groups, d_model, ff_dim), AgentLinear(n_groups, ff_dim, d_model)]) if ff_dim else None
+        )
+        self.norm2 = AgentLayerNorm(n_groups, d_model) if ff_dim else None
+
+    def _drop(self, x: th.Tensor) -> th.Tensor:
+        return nn.functional.dropout(x, self.dropout, self.training)
+
+    def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        :param x: (n_groups, batch * seq_len, d_model)
+        :param mask: (batch, seq_len), True on real steps
+        :return: same shape as ``x``
+        """
+        groups, batch, seq_len = x.shape[0], mask.shape[0], mask.shape[1]
+        d_model, heads = x.shape[-1], self.n_heads
+        qkv = self.qkv(x).view(groups * batch, seq_len, 3, heads, d_model // heads).permute(2, 0, 3, 1, 4)
+        attn_mask = mask.repeat(groups, 1).view(groups * batch, 1, 1, seq_len)  # keys that may be attended to
+        y = nn.functional.scaled_dot_product_attention(
+            qkv[0], qkv[1], qkv[2], attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
+        )
+        y = y.transpose(1, 2).reshape(groups, batch * seq_len, d_model)
+        x = self.norm1(x + self._drop(self.out(y)))
+        if self.ff is not None and self.norm2 is not None:
+            x = self.norm2(x + self._drop(self.ff[1](self._drop(th.relu(self.ff[0](x))))))
+        return x
+
+
+class AgentSequenceExtractor(nn.Module):
+    """
+    Features of each agent's window of observations, read at the last (current) position.
+
+    :param n_groups: number of agents
+    :param input_dim: observation size
+    :param seq_len: window length
+    :param kind: ``"lstm"``, ``"attention"`` (one self-attention layer) or ``"transformer"`` (encoder layers)
+    :param hidden_size: LSTM hidden size / attention width
+    :param n_heads: attention heads
+    :param ff_dim: Transformer feed-forward width
+    :param dropout: attention and feed-forward dropout
+    :param n_layers: Transformer encoder layers
+    """
+
+    def __init__(
+        self,
+        n_groups: int,
+        input_dim: int,
+        seq_len: int,
+        kind: str,
+        hidden_size: int = 64,
+        n_heads: int = 4,
+        ff_dim: int = 256,
+        dropout: float = 0.1,
+        n_layers: int = 1,
+    ):
+        super().__init__()
+        if kind not in ("lstm", "attention", "transformer"):
+            raise ValueError(f"Unknown sequence extractor {kind!r}; expected 'lstm', 'attention' or 'transformer'.")
+        self.kind, self.features_dim = kind, hidden_size
+        if kind == "lstm":
+            self.lstm = AgentLSTM(n_groups, input_dim, hidden_size)
+            return
+        self.embed = AgentLinear(n_groups, input_dim, hidden_size)
+        self.register_buffer("positions", sinusoidal_positions(seq_len, hidden_size), persistent=False)
+        n_blocks, block_ff = (1, None) if kind == "attention" else (n_layers, ff_dim)
+        self.blocks = nn.ModuleList(
+            AgentAttentionBlock(n_groups, hidden_size, n_heads, block_ff, dropout) for _ in range(n_blocks)
+        )
+
+    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        :param windows: (n_groups, batch, seq_len, input_dim), zeros at masked positions
+        :param mask: (batch, seq_len), True on real steps; the last position is always real
+        :return: (n_groups, batch, features_dim)
+        """
+        if self.kind == "lstm":
+            return self.lstm(windows, mask)
+        groups, batch, seq_len, _ = windows.shape
+        x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
+        x = x.view(groups, batch * seq_len, -1)
+        for block in self.blocks:
+            x = block(x, mask)
+        return x.view(groups, batch, seq_len, -1)[:, :, -1]

@@ -14,6 +14,9 @@ class MultiAgentReplayBufferSamples(NamedTuple):
     - states, next_states: (batch, state_dim)
     - dones: (n_agents, batch), 1 where the agent's episode terminated (not where it was truncated)
     - rewards: (n_agents, batch)
+    - actor_inputs, next_actor_inputs: what the actors read, ``actor(*actor_inputs)``: ``(observations,)`` for MLP
+      actors; ``(windows, mask)`` for sequence actors, windows (n_agents, batch, seq_len, obs_dim) of the
+      preceding steps of the same episode and mask (batch, seq_len), True on real steps
     """
 
     observations: th.Tensor
@@ -23,3 +26,5 @@ class MultiAgentReplayBufferSamples(NamedTuple):
     next_states: th.Tensor
     dones: th.Tensor
     rewards: th.Tensor
+    actor_inputs: tuple[th.Tensor, ...]
+    next_actor_inputs: tuple[th.Tensor, ...]

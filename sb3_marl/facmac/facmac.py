@@ -10,7 +10,13 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.vec_env import MultiAgentVecEnv
-from sb3_marl.facmac.policies import FACMACPolicy, MlpPolicy
+from sb3_marl.facmac.policies import (
+    FACMACAttentionPolicy,
+    FACMACLstmPolicy,
+    FACMACPolicy,
+    FACMACTransformerPolicy,
+    MlpPolicy,
+)
 from sb3_marl.maddpg.maddpg import MADDPG
 
 SelfFACMAC = TypeVar("SelfFACMAC", bound="FACMAC")
@@ -37,7 +43,12 @@ class FACMAC(MADDPG):
     """
 
     policy: FACMACPolicy
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "LstmPolicy": FACMACLstmPolicy,
+        "AttentionPolicy": FACMACAttentionPolicy,
+        "TransformerPolicy": FACMACTransformerPolicy,
+    }
     critic_mode: ClassVar[str] = "local"
 
     def _check_env(self, env: MultiAgentVecEnv) -> None:
@@ -65,7 +76,7 @@ class FACMAC(MADDPG):
         team_reward = data.rewards[0]  # all agents share it (checked when stored)
         team_done = data.dones.amax(dim=0)
         with th.no_grad():
-            next_actions = self._target_actions(data.next_observations)
+            next_actions = self._target_actions(data.next_actor_inputs)
             next_q_tot = self.critic_target(data.next_observations, data.next_states, next_actions)
             target = team_reward + (1.0 - team_done) * self.gamma * next_q_tot
         q_tot = self.critic(data.observations, data.states, data.actions)
@@ -73,7 +84,7 @@ class FACMAC(MADDPG):
 
     def _actor_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
         # Eq. 9: all agents' actions from their current policies, judged by the mixed Q_tot.
-        q_tot = self.critic(data.observations, data.states, self.actor(data.observations))
+        q_tot = self.critic(data.observations, data.states, self.actor(*data.actor_inputs))
         return -q_tot.mean(), 1
 
     def learn(

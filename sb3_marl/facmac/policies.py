@@ -6,6 +6,7 @@ import torch as th
 from torch import nn
 
 from sb3_marl.common.policies import MultiAgentCritic, MultiAgentPolicy
+from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
 from sb3_marl.common.vec_env import AgentLayout
 
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
@@ -25,16 +26,21 @@ class MixingNetwork(nn.Module):
     :param hypernet_dim: hidden width of the hypernetworks
     """
 
-    def __init__(self, n_agents: int, state_dim: int, mixer: str = "nonmonotonic", embed_dim: int = 32, hypernet_dim: int = 64):
+    def __init__(
+        self, n_agents: int, state_dim: int, mixer: str = "nonmonotonic", embed_dim: int = 32, hypernet_dim: int = 64
+    ):
         super().__init__()
         if mixer not in MIXERS:
             raise ValueError(f"Unknown mixer {mixer!r}; expected one of {MIXERS}.")
         self.mixer, self.n_agents, self.embed_dim = mixer, n_agents, embed_dim
         if mixer == "vdn":
             return
-        self.hyper_w1 = nn.Sequential(nn.Linear(state_dim, hypernet_dim), nn.ReLU(), nn.Linear(hypernet_dim, n_agents * embed_dim))
+        def hypernet(out: int) -> nn.Module:
+            return nn.Sequential(nn.Linear(state_dim, hypernet_dim), nn.ReLU(), nn.Linear(hypernet_dim, out))
+
+        self.hyper_w1 = hypernet(n_agents * embed_dim)
         self.hyper_b1 = nn.Linear(state_dim, embed_dim)
-        self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, hypernet_dim), nn.ReLU(), nn.Linear(hypernet_dim, embed_dim))
+        self.hyper_w2 = hypernet(embed_dim)
         self.value = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
 
     def forward(self, agent_qs: th.Tensor, state: th.Tensor) -> th.Tensor:
@@ -121,3 +127,15 @@ class FACMACPolicy(MultiAgentPolicy):
 
 
 MlpPolicy = FACMACPolicy
+
+
+class FACMACLstmPolicy(LstmPolicy, FACMACPolicy):
+    """FACMAC with LSTM actors."""
+
+
+class FACMACAttentionPolicy(AttentionPolicy, FACMACPolicy):
+    """FACMAC with self-attention actors."""
+
+
+class FACMACTransformerPolicy(TransformerPolicy, FACMACPolicy):
+    """FACMAC with Transformer actors."""

@@ -9,7 +9,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.utils import soft_update
-from sb3_marl.maddpg.policies import MlpPolicy
+from sb3_marl.maddpg.policies import AttentionPolicy, LstmPolicy, MlpPolicy, TransformerPolicy
 
 SelfMADDPG = TypeVar("SelfMADDPG", bound="MADDPG")
 
@@ -27,16 +27,21 @@ class MADDPG(MultiAgentOffPolicyAlgorithm):
     (actor lr 1e-3, critic lr 1e-2, gamma 0.95, tau 0.01, buffer 500k, batch 256, epsilon 0.1, noise rate 0.1).
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "LstmPolicy": LstmPolicy,
+        "AttentionPolicy": AttentionPolicy,
+        "TransformerPolicy": TransformerPolicy,
+    }
     critic_mode: ClassVar[str] = "joint"
     # TD3's refinements, off in MADDPG (as SB3's DDPG is TD3 without them); MATD3 turns them on.
     policy_delay: int = 1
     target_policy_noise: float = 0.0
     target_noise_clip: float = 0.0
 
-    def _target_actions(self, next_obs: th.Tensor) -> th.Tensor:
+    def _target_actions(self, next_actor_inputs: tuple[th.Tensor, ...]) -> th.Tensor:
         """The target policies' actions, with TD3's clipped smoothing noise when ``target_policy_noise > 0``."""
-        actions = self.actor_target(next_obs)
+        actions = self.actor_target(*next_actor_inputs)
         if self.target_policy_noise > 0:
             noise = (th.randn_like(actions) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
             actions = (actions + noise).clamp(-1.0, 1.0) * self.actor.action_mask
@@ -47,7 +52,7 @@ class MADDPG(MultiAgentOffPolicyAlgorithm):
         :return: the critics' TD loss, and the number of per-critic losses it sums (for logging their mean)
         """
         with th.no_grad():
-            next_actions = self._target_actions(data.next_observations)
+            next_actions = self._target_actions(data.next_actor_inputs)
             next_q = self.critic_target(data.next_observations, data.next_states, next_actions)
             next_q = next_q.min(dim=0).values  # (n_agents, batch): the minimum over twin critics
             target_q = data.rewards + (1.0 - data.dones) * self.gamma * next_q
@@ -60,7 +65,7 @@ class MADDPG(MultiAgentOffPolicyAlgorithm):
         :return: the actors' loss (agent a's action from its policy, the others' from the buffer, judged by a's
             first critic), and the number of per-agent losses it sums
         """
-        policy_actions = self.actor(data.observations)
+        policy_actions = self.actor(*data.actor_inputs)
         q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
         return -q_policy.mean(dim=1).sum(), q_policy.shape[0]
 

@@ -1,5 +1,8 @@
 """MADDPG's policy aliases: every agent's actor and critics in one agent-batched policy."""
 
 from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
 
 MlpPolicy = MultiAgentPolicy
+
+__all__ = ["AttentionPolicy", "LstmPolicy", "MlpPolicy", "TransformerPolicy"]

@@ -1,0 +1,170 @@
+"""Sequence actors (LSTM, self-attention, Transformer) over a window of each agent's last observations.
+
+The actor of agent a decides u_a at step t from its last ``seq_len`` observations (paper section
+"MADDPG-LSTMactor"); the critics stay MLPs on the current step. At execution the rolling window is the policy's
+``state``, passed through ``predict(obs, state, episode_start)`` the way sb3-contrib's RecurrentPPO passes LSTM
+states, and reset where ``episode_start`` is true.
+"""
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from torch import nn
+
+from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.torch_layers import AgentMlp, AgentSequenceExtractor
+from sb3_marl.common.vec_env import AgentLayout
+
+#: the policy state of sequence policies: windows (n_copies, n_agents, seq_len, obs_dim) and mask (n_copies, seq_len)
+WindowState = tuple[np.ndarray, np.ndarray]
+
+
+class SequenceActor(nn.Module):
+    """
+    The sequence actors of all agents: ``(windows, mask) -> actions`` with windows (n_agents, batch, seq_len,
+    obs_dim), mask (batch, seq_len) True on real steps, actions (n_agents, batch, act_dim) in [-1, 1], read from the
+    last (current) position of the window.
+
+    :param layout: the agents' sizes
+    :param kind: ``"lstm"``, ``"attention"`` or ``"transformer"``
+    :param seq_len: window length
+    :param net_arch: hidden layers of the MLP head after the sequence extractor
+    :param activation_fn: activation of the head
+    :param extractor_kwargs: ``hidden_size``, ``n_heads``, ``ff_dim``, ``dropout``, ``n_layers``
+    """
+
+    def __init__(
+        self,
+        layout: AgentLayout,
+        kind: str,
+        seq_len: int,
+        net_arch: list[int],
+        activation_fn: type[nn.Module],
+        **extractor_kwargs: Any,
+    ):
+        super().__init__()
+        n = layout.n_agents
+        self.extractor = AgentSequenceExtractor(n, layout.max_obs_dim, seq_len, kind, **extractor_kwargs)
+        self.head = AgentMlp(n, self.extractor.features_dim, layout.max_act_dim, net_arch, activation_fn, True)
+        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+
+    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        return self.head(self.extractor(windows, mask)) * self.action_mask
+
+
+class SequencePolicy(MultiAgentPolicy):
+    """
+    Sequence actors and MLP critics (see :class:`~sb3_marl.common.policies.MultiAgentPolicy` for the other
+    parameters). Subclasses fix :attr:`kind`.
+
+    :param seq_len: window length (set by the algorithm's ``seq_len``)
+    :param hidden_size: LSTM hidden size / attention width
+    :param n_heads: attention heads (the paper: 4)
+    :param ff_dim: Transformer feed-forward width (the paper: 256)
+    :param dropout: attention and feed-forward dropout (the paper: 0.1); off in target networks and at prediction
+    :param n_layers: Transformer encoder layers
+    """
+
+    #: the sequence extractor
+    kind: ClassVar[str]
+
+    def __init__(
+        self,
+        *args: Any,
+        seq_len: int = 5,
+        hidden_size: int = 64,
+        n_heads: int = 4,
+        ff_dim: int = 256,
+        dropout: float = 0.1,
+        n_layers: int = 1,
+        **kwargs: Any,
+    ):
+        if seq_len < 1:
+            raise ValueError(f"seq_len must be at least 1, got {seq_len}.")
+        # Set before the base class builds the actors with them.
+        self.seq_len = seq_len
+        self.extractor_kwargs = {
+            "hidden_size": hidden_size,
+            "n_heads": n_heads,
+            "ff_dim": ff_dim,
+            "dropout": dropout,
+            "n_layers": n_layers,
+        }
+        super().__init__(*args, **kwargs)
+
+    def _make_actor(self, net_arch: list[int]) -> nn.Module:
+        return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **self.extractor_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update({"seq_len": self.seq_len, **self.extractor_kwargs})
+        return data
+
+    def advance_state(
+        self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None, episode_start: np.ndarray | None
+    ) -> WindowState:
+        """
+        Roll each copy's window by one step and append ``observation``; where an episode starts, first clear it.
+
+        :param observation: (n_copies, n_agents, obs_dim)
+        :param state: ``(windows, mask)`` or None (empty windows)
+        :param episode_start: (n_copies * n_agents,) per slot, (n_copies,) per copy, a single bool, or None
+        :return: the new ``(windows, mask)`` (new arrays: the caller's state is not modified)
+        """
+        n_copies, n_agents, obs_dim = observation.shape
+        shape = (n_copies, n_agents, self.seq_len, obs_dim)
+        if state is None:
+            windows, mask = np.zeros(shape, dtype=np.float32), np.zeros((n_copies, self.seq_len), dtype=bool)
+        else:
+            windows, mask = state
+            if windows.shape != shape or mask.shape != (n_copies, self.seq_len):
+                raise ValueError(
+                    f"The policy state holds windows of shape {windows.shape} and a mask of shape {mask.shape}, but "
+                    f"these observations need {shape} and {(n_copies, self.seq_len)}: pass the state that predict "
+                    "returned for the same env, or None to start afresh."
+                )
+        windows = np.concatenate([windows[:, :, 1:], observation[:, :, None]], axis=2)
+        mask = np.concatenate([mask[:, 1:], np.ones((n_copies, 1), dtype=bool)], axis=1)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).ravel()
+            if starts.size == n_copies * n_agents:
+                starts = starts.reshape(n_copies, n_agents).any(axis=1)
+            starts = np.broadcast_to(starts, (n_copies,))
+            # Only the current observation survives an episode start.
+            windows[starts, :, :-1] = 0.0
+            mask[starts, :-1] = False
+        return windows, mask
+
+    def _actor_inputs(self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None) -> tuple[th.Tensor, ...]:
+        assert state is not None
+        windows, mask = state
+        return (
+            th.as_tensor(windows, device=self.device).transpose(0, 1),  # (n_agents, n_copies, seq_len, obs_dim)
+            th.as_tensor(mask, device=self.device),
+        )
+
+
+class LstmPolicy(SequencePolicy):
+    """LSTM actors over the window (MADDPG-LSTMactor)."""
+
+    kind = "lstm"
+
+
+class AttentionPolicy(SequencePolicy):
+    """One self-attention layer with residual and LayerNorm over the window (MADDPG-ATTENTIONactor)."""
+
+    kind = "attention"
+
+
+class TransformerPolicy(SequencePolicy):
+    """Transformer encoder actors over the window (MADDPG-TRANSactor)."""
+
+    kind = "transformer"
+
+
+SEQUENCE_POLICIES: dict[str, type[SequencePolicy]] = {
+    "LstmPolicy": LstmPolicy,
+    "AttentionPolicy": AttentionPolicy,
+    "TransformerPolicy": TransformerPolicy,
+}

@@ -1,0 +1,198 @@
+"""Sequence actors and the windowed sequence replay buffer."""
+
+import numpy as np
+import pytest
+import torch as th
+from conftest import TINY, spread, team_spread
+from toy_envs import CueEnv
+
+from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
+from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
+from sb3_marl.envs import make_vec_env
+
+SEQUENCE_POLICIES = ["LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
+SEQ_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 32}}
+
+
+def _filled_buffer(seq_len, episode_lens, n_steps, buffer_size):
+    """
+    A buffer of 1-agent copies whose observation is (episode id, step in episode): copy c has episodes of length
+    ``episode_lens[c]``. Returns the buffer and, per copy, the list of (episode, step) written, oldest first.
+    """
+    env = make_vec_env(lambda: CueEnv(n_agents=1))
+    n_copies = len(episode_lens)
+    buf = SequenceReplayBuffer(
+        buffer_size * n_copies, env.observation_space, env.action_space, layout=env.layout, n_envs=n_copies, seq_len=seq_len
+    )
+    history = [[] for _ in range(n_copies)]
+    for t in range(n_steps):
+        obs = np.array([[t // length, t % length] for length in episode_lens], np.float32)
+        next_obs = obs + [0, 1]
+        done = np.array([(t % length) == length - 1 for length in episode_lens])
+        buf.add(obs, next_obs, np.zeros((n_copies, 1, 1)), np.zeros(n_copies), done, [{}] * n_copies,
+                state=np.zeros((n_copies, env.layout.state_dim)), next_state=np.zeros((n_copies, env.layout.state_dim)))
+        for c in range(n_copies):
+            history[c].append(tuple(obs[c]))
+    return buf, history
+
+
+@pytest.mark.parametrize("seq_len", [1, 3, 6])
+def test_windows_never_mix_episodes(seq_len):
+    # Two copies with episodes of 4 and 5 steps; 23 steps into a buffer of 10 per copy: it wrapped twice.
+    buf, history = _filled_buffer(seq_len, episode_lens=[4, 5], n_steps=23, buffer_size=10)
+    assert buf.full
+    positions = np.repeat(np.arange(10), 2)
+    copies = np.tile([0, 1], 10)
+    sample = buf._gather(positions, copies)
+    windows, mask = (x.numpy() for x in sample.actor_inputs)
+    next_windows, next_mask = (x.numpy() for x in sample.next_actor_inputs)
+    for i, (pos, c) in enumerate(zip(positions, copies, strict=True)):
+        # Buffer position `pos` holds the step written at time t: the newest one with t % 10 == pos.
+        t = max(s for s in range(23) if s % 10 == pos)
+        step = history[c][t][1]
+        for k in range(seq_len):
+            back = seq_len - 1 - k  # steps before the current one
+            expected_valid = back <= step and t - back >= 23 - 10  # same episode, and not overwritten
+            assert mask[i, k] == expected_valid, (pos, c, k)
+            expected = history[c][t - back] if expected_valid else (0.0, 0.0)
+            np.testing.assert_array_equal(windows[0, i, k], expected)
+        # The next window is the window shifted by one step, ending at the next observation.
+        np.testing.assert_array_equal(next_windows[0, i, :-1], windows[0, i, 1:])
+        np.testing.assert_array_equal(next_mask[i, :-1], mask[i, 1:])
+        np.testing.assert_array_equal(next_windows[0, i, -1], np.array(history[c][t]) + [0, 1])
+        assert next_mask[i, -1]
+
+
+def test_windows_before_the_buffer_wraps():
+    buf, _ = _filled_buffer(3, episode_lens=[10], n_steps=5, buffer_size=8)
+    sample = buf._gather(np.arange(5), np.zeros(5, dtype=int))
+    mask = sample.actor_inputs[1].numpy()
+    np.testing.assert_array_equal(mask, [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 1]])
+
+
+def test_memory_does_not_grow_with_seq_len():
+    env = make_vec_env(spread)
+    flat = MultiAgentReplayBuffer(1000, env.observation_space, env.action_space, layout=env.layout)
+    sizes = {
+        seq_len: SequenceReplayBuffer(1000, env.observation_space, env.action_space, layout=env.layout, seq_len=seq_len).nbytes
+        for seq_len in (5, 20, 50)
+    }
+    assert len(set(sizes.values())) == 1
+    assert sizes[5] - flat.nbytes == 1000  # one episode-start flag per step
+
+
+@pytest.mark.parametrize("policy", SEQUENCE_POLICIES)
+def test_predict_step_by_step_equals_batched_windows(policy):
+    env = make_vec_env(spread, n_envs=2, seed=0)
+    model = MADDPG(policy, env, seq_len=4, seed=0, **SEQ_TINY).learn(120)
+    # Play one episode (and a bit of the next) with predict, one step at a time, keeping the state.
+    buf = SequenceReplayBuffer(
+        200, env.observation_space, env.action_space, layout=env.layout, n_envs=2, seq_len=4
+    )
+    obs, state, starts = env.reset(), None, np.ones(env.num_envs, dtype=bool)
+    played = []
+    for _ in range(30):
+        actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        new_obs, rewards, dones, infos = env.step(actions)
+        buf.add(obs, new_obs, model.policy.scale_action(actions.reshape(2, 3, -1)), rewards, dones, infos,
+                state=np.zeros((2, 54)), next_state=np.zeros((2, 54)))
+        played.append(actions)
+        obs, starts = new_obs, dones
+    # The same actions from the buffer's windows, all steps in one batched call.
+    positions = np.repeat(np.arange(30), 2)
+    copies = np.tile([0, 1], 30)
+    sample = buf._gather(positions, copies)
+    with th.no_grad():
+        batched = model.actor(*sample.actor_inputs).numpy()  # (n_agents, batch, act_dim)
+    expected = model.policy.scale_action(np.stack(played).reshape(30, 2, 3, -1)).reshape(60, 3, -1)
+    np.testing.assert_allclose(batched.transpose(1, 0, 2), expected, atol=1e-5)
+
+
+def test_memory_task_needs_the_lstm():
+    """Measured (seed 0, 3000 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.54 (the bound for no memory: -6)."""
+
+    def train(policy, **kwargs):
+        model = MADDPG(
+            policy,
+            make_vec_env(CueEnv, seed=0),
+            learning_starts=500,
+            batch_size=64,
+            learning_rate=1e-3,
+            critic_learning_rate=1e-3,
+            seed=0,
+            policy_kwargs={"net_arch": [32, 32]},
+            **kwargs,
+        ).learn(3000)
+        eval_env = make_vec_env(CueEnv)
+        eval_env.seed(99)
+        return evaluate_policy(model, eval_env, n_eval_episodes=50)[0]
+
+    lstm, mlp = train("LstmPolicy", seq_len=4), train("MlpPolicy")
+    assert lstm > -1.0 and mlp < -4.0, f"LSTM {lstm:.2f}, MLP {mlp:.2f}"
+
+
+@pytest.mark.parametrize("algo", [MADDPG, MADDPG_L, IDDPG, MATD3, FACMAC])
+@pytest.mark.parametrize("policy", SEQUENCE_POLICIES)
+def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
+    env_fn = team_spread if algo is FACMAC else spread
+    env = make_vec_env(env_fn, n_envs=2, seed=0)
+    model = algo(policy, env, seq_len=3, seed=0, **SEQ_TINY).learn(150)
+    assert isinstance(model.replay_buffer, SequenceReplayBuffer) and model.replay_buffer.seq_len == 3
+    model.save(tmp_path / "model")
+    loaded = algo.load(tmp_path / "model", env=None)
+    assert loaded.seq_len == 3 and type(loaded.policy) is type(model.policy)
+    obs, state_a, state_b = env.reset(), None, None
+    starts = np.ones(env.num_envs, dtype=bool)
+    for _ in range(6):
+        a, state_a = model.predict(obs, state=state_a, episode_start=starts)
+        b, state_b = loaded.predict(obs, state=state_b, episode_start=starts)
+        np.testing.assert_array_equal(a, b)
+        obs, _, starts, _ = env.step(a)
+    # Same seed, same parameters.
+    again = algo(policy, make_vec_env(env_fn, n_envs=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(150)
+    for key, value in model.get_parameters()["policy"].items():
+        th.testing.assert_close(again.get_parameters()["policy"][key], value, rtol=0, atol=0)
+
+
+def test_dropout_off_in_targets_and_at_prediction():
+    env = make_vec_env(spread, seed=0)
+    model = MADDPG("TransformerPolicy", env, seq_len=5, seed=0, **TINY).learn(80)
+    assert not model.actor_target.training and not model.policy.actor_target.extractor.blocks[0].training
+    obs = env.reset()
+    first, _ = model.predict(obs)
+    second, _ = model.predict(obs)
+    np.testing.assert_array_equal(first, second)
+    model.policy.set_training_mode(True)  # in training mode dropout is active: the actor becomes stochastic
+    windows = th.randn(3, 8, 5, 18)
+    mask = th.ones(8, 5, dtype=th.bool)
+    assert not th.equal(model.actor(windows, mask), model.actor(windows, mask))
+
+
+def test_state_resets_at_episode_start():
+    env = make_vec_env(spread, seed=0)
+    model = MADDPG("LstmPolicy", env, seq_len=4, seed=0, **TINY)
+    obs = env.reset()
+    _, state = model.predict(obs)
+    _, state = model.predict(obs, state=state)
+    assert state[1].sum() == 2
+    _, state = model.predict(obs, state=state, episode_start=np.ones(3, dtype=bool))
+    assert state[1].tolist() == [[False, False, False, True]] and not state[0][:, :, :-1].any()
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"policy": "LstmPolicy", "seq_len": 0}, "seq_len is the window length.*integer >= 1, got 0"),
+        ({"policy": "MlpPolicy", "seq_len": 5}, "seq_len=5 is for sequence policies"),
+        ({"policy": "LstmPolicy", "replay_buffer_class": MultiAgentReplayBuffer}, "need a SequenceReplayBuffer"),
+    ],
+)
+def test_sequence_errors(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        MADDPG(env=spread(), **kwargs)
+
+
+def test_wrong_state_shape():
+    model = MADDPG("LstmPolicy", spread(), seq_len=4, **TINY)
+    with pytest.raises(ValueError, match="policy state holds windows"):
+        model.predict(make_vec_env(spread, n_envs=2).reset(), state=(np.zeros((1, 3, 4, 18)), np.zeros((1, 4), bool)))
