@@ -38,17 +38,19 @@ def make_env(n_agents: int, local_ratio: float):
     )
 
 
-def build(algo, n_agents: int, warmup: int):
+def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None, **kwargs):
+    """The model of the benchmark setting, trained ``warmup`` steps (on mpe2 spread unless ``env`` is given)."""
     model = algo(
-        "MlpPolicy",
+        policy,
         # FACMAC needs the team reward: spread's global reward only.
-        make_env(n_agents, local_ratio=0.0 if algo is FACMAC else 0.5),
+        env if env is not None else make_env(n_agents, local_ratio=0.0 if algo is FACMAC else 0.5),
         batch_size=BATCH,
         learning_starts=BATCH,
         train_freq=1,
         gradient_steps=1,
         policy_kwargs={"net_arch": [HIDDEN, HIDDEN]},
         seed=0,
+        **kwargs,
     )
     model.learn(warmup)  # fills the buffer past learning_starts and warms up the kernels
     return model

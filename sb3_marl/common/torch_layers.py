@@ -231,10 +231,16 @@ class AgentAttentionBlock(nn.Module):
         """
         groups, batch, seq_len = x.shape[0], mask.shape[0], mask.shape[1]
         d_model, heads = x.shape[-1], self.n_heads
-        qkv = self.qkv(x).view(groups * batch, seq_len, 3, heads, d_model // heads).permute(2, 0, 3, 1, 4)
+
+        def split_heads(t: th.Tensor) -> th.Tensor:
+            return t.reshape(groups * batch, seq_len, heads, d_model // heads).transpose(1, 2)
+
+        # Split q, k, v on the feature axis: their gradients concatenate back cheaply (indexing a stacked axis
+        # made autograd zero-fill the whole stack three times per backward).
+        q, k, v = (split_heads(t) for t in self.qkv(x).split(d_model, dim=-1))
         attn_mask = mask.repeat(groups, 1).view(groups * batch, 1, 1, seq_len)  # keys that may be attended to
         y = nn.functional.scaled_dot_product_attention(
-            qkv[0], qkv[1], qkv[2], attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
+            q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
         )
         y = y.transpose(1, 2).reshape(groups, batch * seq_len, d_model)
         x = self.norm1(x + self._drop(self.out(y)))
