@@ -190,7 +190,6 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         if self.env is not None:
             self._check_env(self.env)
         assert self.agent_layout is not None, "A model needs an env or a saved agent layout"
-        n_copies = self.n_envs // self.agent_layout.n_agents
         sequence_kwargs = {"seq_len": self.seq_len} if issubclass(self.policy_class, SequencePolicy) else {}
         if self.replay_buffer is None:
             default_buffer = SequenceReplayBuffer if sequence_kwargs else MultiAgentReplayBuffer
@@ -201,7 +200,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 self.action_space,
                 layout=self.agent_layout,
                 device=self.device,
-                n_envs=n_copies,
+                n_envs=self.n_copies,
                 **sequence_kwargs,
                 **self.replay_buffer_kwargs,
             )
