@@ -136,7 +136,7 @@ def test_memory_task_needs_the_lstm():
 def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
     env_fn = team_spread if algo is FACMAC else spread
     env = make_vec_env(env_fn, n_envs=2, seed=0)
-    model = algo(policy, env, seq_len=3, seed=0, **SEQ_TINY).learn(150)
+    model = algo(policy, env, seq_len=3, seed=0, **SEQ_TINY).learn(200)
     assert isinstance(model.replay_buffer, SequenceReplayBuffer) and model.replay_buffer.seq_len == 3
     model.save(tmp_path / "model")
     loaded = algo.load(tmp_path / "model", env=None)
@@ -149,7 +149,7 @@ def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
         np.testing.assert_array_equal(a, b)
         obs, _, starts, _ = env.step(a)
     # Same seed, same parameters.
-    again = algo(policy, make_vec_env(env_fn, n_envs=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(150)
+    again = algo(policy, make_vec_env(env_fn, n_envs=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(200)
     for key, value in model.get_parameters()["policy"].items():
         th.testing.assert_close(again.get_parameters()["policy"][key], value, rtol=0, atol=0)
 
