@@ -216,11 +216,17 @@ class MultiAgentPolicy(BasePolicy):
         return data
 
     def set_training_mode(self, mode: bool) -> None:
-        # Called at every rollout and update: walk the modules only when the mode changes.
-        if mode != self.training or mode != self.actor.training:
+        # Called twice per env step (rollout, update), flipping the mode each time: walk the modules only where
+        # the mode changes what they compute (dropout in sequence actors); MLP actors and critics compute the same.
+        self.training = mode
+        if self.mode_dependent and mode != self.actor.training:
             self.actor.train(mode)
             self.critic.train(mode)
-            self.training = mode
+
+    @property
+    def mode_dependent(self) -> bool:
+        """Whether training and evaluation modes compute differently (dropout)."""
+        return False
 
     def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
         return self._predict(obs, deterministic)

@@ -93,6 +93,10 @@ class SequencePolicy(MultiAgentPolicy):
         }
         super().__init__(*args, **kwargs)
 
+    @property
+    def mode_dependent(self) -> bool:
+        return self.kind != "lstm" and self.extractor_kwargs["dropout"] > 0
+
     def _make_actor(self, net_arch: list[int]) -> nn.Module:
         return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **self.extractor_kwargs)
 
