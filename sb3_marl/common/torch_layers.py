@@ -158,7 +158,8 @@ def sinusoidal_positions(seq_len: int, dim: int) -> th.Tensor:
 class AgentLSTM(nn.Module):
     """
     An LSTM per agent over a window, all agents in one call per time step (windows are short: the loop is
-    over time, never over agents). Masked positions leave the state untouched, so left padding is skipped.
+    over time, never over agents). The masked positions of a window must be a prefix (as the sequence buffer and
+    the rolling prediction window make them): the state stays zero through them, as if they were skipped.
 
     :param n_groups: number of agents
     :param input_dim: input size
@@ -183,14 +184,18 @@ class AgentLSTM(nn.Module):
         gates_in = self.input_gates(x.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1)
         h = x.new_zeros(groups, batch, self.hidden_size)
         c = x.new_zeros(groups, batch, self.hidden_size)
-        keep = mask.unsqueeze(0).unsqueeze(-1)  # (1, batch, seq_len, 1)
+        # unbind, not gates_in[:, :, t]: each indexing's backward would allocate and zero-fill all of gates_in.
+        steps = gates_in.unbind(dim=2)
+        keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1).unbind(dim=0)
+        hidden = self.hidden_size
         for t in range(seq_len):
-            gates = th.baddbmm(gates_in[:, :, t], h, self.hidden_gates)
-            i, f, g, o = gates.chunk(4, dim=-1)
-            c_new = th.sigmoid(f) * c + th.sigmoid(i) * th.tanh(g)
-            h_new = th.sigmoid(o) * th.tanh(c_new)
-            h = th.where(keep[:, :, t], h_new, h)
-            c = th.where(keep[:, :, t], c_new, c)
+            gates = th.baddbmm(steps[t], h, self.hidden_gates)
+            sig = th.sigmoid(gates[..., : 3 * hidden])
+            i, f, o = sig[..., :hidden], sig[..., hidden : 2 * hidden], sig[..., 2 * hidden :]
+            # The masked positions of a window are a prefix (before the episode start or the buffer's write
+            # boundary): zeroing the state there is the same as skipping them.
+            c = (f * c + i * th.tanh(gates[..., 3 * hidden :])) * keep[t]
+            h = o * th.tanh(c)
         return h
 
 
