@@ -217,7 +217,9 @@ class AgentAttentionBlock(nn.Module):
         if d_model % n_heads != 0:
             raise ValueError(f"The attention width {d_model} must be a multiple of the number of heads {n_heads}.")
         self.n_heads, self.dropout = n_heads, dropout
-        self.qkv = AgentLinear(n_groups, d_model, 3 * d_model)
+        # Separate projections: their outputs are contiguous, so splitting heads is a view and the backward needs no
+        # concatenation (slicing one stacked projection cost a copy forward and a concatenation backward).
+        self.query, self.key, self.value = (AgentLinear(n_groups, d_model, d_model) for _ in range(3))
         self.out = AgentLinear(n_groups, d_model, d_model)
         self.norm1 = AgentLayerNorm(n_groups, d_model)
         self.ff = (
@@ -238,11 +240,9 @@ class AgentAttentionBlock(nn.Module):
         d_model, heads = x.shape[-1], self.n_heads
 
         def split_heads(t: th.Tensor) -> th.Tensor:
-            return t.reshape(groups * batch, seq_len, heads, d_model // heads).transpose(1, 2)
+            return t.view(groups * batch, seq_len, heads, d_model // heads).transpose(1, 2)
 
-        # Split q, k, v on the feature axis: their gradients concatenate back cheaply (indexing a stacked axis
-        # made autograd zero-fill the whole stack three times per backward).
-        q, k, v = (split_heads(t) for t in self.qkv(x).split(d_model, dim=-1))
+        q, k, v = (split_heads(proj(x)) for proj in (self.query, self.key, self.value))
         attn_mask = mask.repeat(groups, 1).view(groups * batch, 1, 1, seq_len)  # keys that may be attended to
         y = nn.functional.scaled_dot_product_attention(
             q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
