@@ -7,6 +7,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_marl import MADDPG, evaluate_policy
+from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
 from sb3_marl.envs import list_envs, make_vec_env
 
 
@@ -61,6 +62,14 @@ def test_logger_keys_and_callbacks(tmp_path):
     assert len(list((tmp_path / "ckpt").glob("maddpg_*_steps.zip"))) == 3
     assert eval_cb.evaluations_results and np.isfinite(eval_cb.last_mean_reward)
     assert list((tmp_path / "tb").glob("MADDPG_1/events.out.tfevents.*"))
+
+
+
+def test_progress_bar_counts_env_steps():
+    # learn(progress_bar=True) uses this callback; SB3's own would count the 6 agent slots per step (300).
+    bar = EnvStepProgressBarCallback()
+    MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), **TINY).learn(100, callback=bar)
+    assert bar.pbar.n == 100
 
 
 def test_logged_per_agent_returns(tmp_path):

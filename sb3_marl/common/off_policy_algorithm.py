@@ -7,7 +7,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -22,6 +22,14 @@ from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent
 from sb3_marl.envs import make_vec_env
 
 SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
+
+
+class EnvStepProgressBarCallback(ProgressBarCallback):
+    """SB3's progress bar, advanced by the env copies stepped (a timestep), not by the VecEnv's agent slots."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(self.model.n_copies)
+        return True
 
 
 class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
@@ -307,6 +315,17 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         return actions.astype(np.float32), scaled
 
     # --- rollouts --------------------------------------------------------------------------------------
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """SB3's callback set-up, with a progress bar that counts env steps (SB3's counts VecEnv slots)."""
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, EnvStepProgressBarCallback()])
+        callback.init_callback(self)
+        return callback
+
     def _setup_learn(
         self,
         total_timesteps: int,
