@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
-from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
@@ -143,13 +143,16 @@ class MultiAgentVecEnv(VecEnv):
     ``infos[slot]["TimeLimit.truncated"]`` is true where the agent was cut off by the time limit rather than
     terminated. At the end of an episode every slot of the copy gets the Monitor-style
     ``infos[slot]["episode"] = {"r": team return, "l": length, "t": seconds, "agent_returns": {...}}``
-    (the team return is the sum over agents), so SB3's ``evaluate_policy`` and ``EvalCallback`` read it
-    as they read a ``Monitor``'s.
+    (the team return is the sum over agents; ``t`` counts from the VecEnv's creation, as a ``Monitor``'s
+    does), so SB3's ``evaluate_policy`` and ``EvalCallback`` read it as they read a ``Monitor``'s.
 
     :param env_fns: one factory per copy, each returning a PettingZoo ``ParallelEnv``
+    :param monitor_file: if given, every finished episode (of any copy) is written to this CSV in SB3's
+        ``Monitor`` format (``r``, ``l``, ``t`` and one ``r_<agent>`` column per agent), so SB3's
+        ``load_results`` and rl-zoo's ``plot_train`` read it; ``".monitor.csv"`` is appended unless present
     """
 
-    def __init__(self, env_fns: Sequence[ParallelEnvFactory]):
+    def __init__(self, env_fns: Sequence[ParallelEnvFactory], monitor_file: str | None = None):
         if len(env_fns) == 0:
             raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
         self.envs: list[ParallelEnv] = [_check_parallel_env(fn()) for fn in env_fns]
@@ -174,9 +177,15 @@ class MultiAgentVecEnv(VecEnv):
         self._states = np.zeros((self.n_copies, lay.state_dim), dtype=np.float32)
         self._ep_returns = np.zeros((self.n_copies, self.n_agents), dtype=np.float64)
         self._ep_lengths = np.zeros(self.n_copies, dtype=np.int64)
-        self._ep_starts = np.full(self.n_copies, time.time())
+        self._t_start = time.time()
         self._actions: np.ndarray | None = None
         self.render_mode = getattr(first, "render_mode", None)
+        self._results_writer: ResultsWriter | None = None
+        if monitor_file is not None:
+            env_id = str(getattr(first, "metadata", {}).get("name", type(first).__name__))
+            header = {"t_start": self._t_start, "env_id": env_id}
+            extra_keys = tuple(f"r_{agent}" for agent in self.agents)
+            self._results_writer = ResultsWriter(monitor_file, header=header, extra_keys=extra_keys)
 
     # --- helpers -------------------------------------------------------------------------------------
     def _write_obs(self, copy: int, obs: dict[str, np.ndarray]) -> None:
@@ -198,7 +207,6 @@ class MultiAgentVecEnv(VecEnv):
         self._states[copy] = self._read_state(copy)
         self._ep_returns[copy] = 0.0
         self._ep_lengths[copy] = 0
-        self._ep_starts[copy] = time.time()
 
     # --- VecEnv API ----------------------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -258,9 +266,12 @@ class MultiAgentVecEnv(VecEnv):
                 episode = {
                     "r": float(self._ep_returns[c].sum()),
                     "l": int(self._ep_lengths[c]),
-                    "t": round(time.time() - self._ep_starts[c], 6),
+                    "t": round(time.time() - self._t_start, 6),
                     "agent_returns": {agent: float(self._ep_returns[c, a]) for a, agent in enumerate(self.agents)},
                 }
+                if self._results_writer is not None:
+                    agent_columns = {f"r_{agent}": value for agent, value in episode["agent_returns"].items()}
+                    self._results_writer.write_row({"r": episode["r"], "l": episode["l"], "t": episode["t"], **agent_columns})
                 for a, agent in enumerate(self.agents):
                     slot_info = infos[c * n_agents + a]
                     slot_info["terminal_observation"] = self._obs[c, a].copy()
@@ -283,6 +294,9 @@ class MultiAgentVecEnv(VecEnv):
     def close(self) -> None:
         for env in self.envs:
             env.close()
+        if self._results_writer is not None:
+            self._results_writer.close()
+            self._results_writer = None
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [env.render() for env in self.envs]
@@ -373,7 +387,9 @@ def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
     )
 
 
-def to_multiagent_vec_env(env: Any, n_envs: int = 1, seed: int | None = None) -> MultiAgentVecEnv:
+def to_multiagent_vec_env(
+    env: Any, n_envs: int = 1, seed: int | None = None, monitor_file: str | None = None
+) -> MultiAgentVecEnv:
     """
     Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
 
@@ -382,6 +398,8 @@ def to_multiagent_vec_env(env: Any, n_envs: int = 1, seed: int | None = None) ->
         or a :class:`MultiAgentVecEnv` (returned as is)
     :param n_envs: number of env copies, for a ParallelEnv or a factory
     :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset
+    :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
+        with a ready :class:`MultiAgentVecEnv`
     :return: the vec env
     """
     if n_envs < 1:
@@ -392,20 +410,22 @@ def to_multiagent_vec_env(env: Any, n_envs: int = 1, seed: int | None = None) ->
             "(they would treat each agent as an env). Pass the unwrapped env."
         )
     if isinstance(env, MultiAgentVecEnv):
+        if monitor_file is not None:
+            raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
         venv = env
     elif (par_envs := _supersuit_parallel_envs(env)) is not None:
-        venv = MultiAgentVecEnv([lambda e=e: e for e in par_envs])
+        venv = MultiAgentVecEnv([lambda e=e: e for e in par_envs], monitor_file)
     elif isinstance(env, VecEnv):
         raise TypeError(
             f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
             "one) is needed."
         )
     elif callable(env) and not hasattr(env, "possible_agents"):
-        venv = MultiAgentVecEnv([env] * n_envs)
+        venv = MultiAgentVecEnv([env] * n_envs, monitor_file)
     else:
         env = _check_parallel_env(env)
         copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
-        venv = MultiAgentVecEnv([lambda e=e: e for e in copies])
+        venv = MultiAgentVecEnv([lambda e=e: e for e in copies], monitor_file)
     if seed is not None:
         venv.seed(seed)
     return venv

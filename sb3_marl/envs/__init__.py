@@ -1,6 +1,7 @@
 """Envs: the paper's scenarios by name, mpe2 envs by id, and the multi-agent VecEnv they are trained on."""
 
 import importlib
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -45,6 +46,7 @@ def make_vec_env(
     n_envs: int = 1,
     seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    monitor_dir: str | None = None,
 ) -> MultiAgentVecEnv:
     """
     The multi-agent VecEnv the algorithms train on: one slot per (env copy, agent), in SuperSuit's order.
@@ -54,6 +56,10 @@ def make_vec_env(
     :param n_envs: number of env copies
     :param seed: seeds the copies ``seed, seed + 1, ...`` at their first reset
     :param env_kwargs: constructor arguments for an env given by name
+    :param monitor_dir: if given, finished episodes are written to ``<monitor_dir>/monitor.csv`` in SB3's
+        ``Monitor`` format (team return ``r``, length ``l``, time ``t`` and per-agent ``r_<agent>``)
     :return: the VecEnv
     """
-    return to_multiagent_vec_env(_env_factory(env, dict(env_kwargs or {})), n_envs=n_envs, seed=seed)
+    monitor_file = None if monitor_dir is None else os.path.join(monitor_dir, "monitor.csv")
+    factory = _env_factory(env, dict(env_kwargs or {}))
+    return to_multiagent_vec_env(factory, n_envs=n_envs, seed=seed, monitor_file=monitor_file)

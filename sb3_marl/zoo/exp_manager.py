@@ -1,0 +1,103 @@
+"""rl_zoo3's ``ExperimentManager`` with our env, hyperparameter files and evaluation counting."""
+
+import os
+import socket
+from typing import Any
+
+import optuna
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_marl.zoo import HYPERPARAMS_DIR, make_zoo_vec_env
+
+
+class MultiAgentExperimentManager(ExperimentManager):
+    """
+    rl_zoo3's experiment manager for PettingZoo parallel envs: same arguments, log layout and optuna flow.
+
+    What differs:
+
+    - the env is our :class:`~sb3_marl.envs.MultiAgentVecEnv` (``n_envs`` copies), writing its episodes to
+      ``<run>/monitor.csv`` in SB3's Monitor format;
+    - the default hyperparameter file is ``sb3_marl/zoo/hyperparams/<algo>.yml``;
+    - the evaluation env takes the training env's ``env_kwargs`` (also those of the hyperparameter file) unless
+      ``--eval-env-kwargs`` is given;
+    - ``critic_learning_rate`` accepts the same forms as ``learning_rate`` (a number or ``"lin_<value>"``);
+    - ``--eval-episodes`` counts episodes of the env: SB3's ``evaluate_policy`` (in ``EvalCallback`` and optuna's
+      trial evaluation) counts an episode per VecEnv slot, i.e. once per agent, so it is asked for
+      ``n_eval_episodes * n_agents``, which runs exactly ``n_eval_episodes`` episodes, each counted once per agent
+      (means and standard deviations are unchanged by the repetition);
+    - every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` user attribute.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        if kwargs.get("config") is None:
+            self.config = str(HYPERPARAMS_DIR / f"{self.algo}.yml")
+
+    # Our env ids are not gymnasium envs: none of rl_zoo3's env-family special cases apply.
+    @staticmethod
+    def is_atari(env_id: str) -> bool:
+        return False
+
+    @staticmethod
+    def is_minigrid(env_id: str) -> bool:
+        return False
+
+    @staticmethod
+    def is_bullet(env_id: str) -> bool:
+        return False
+
+    @staticmethod
+    def is_robotics_env(env_id: str) -> bool:
+        return False
+
+    @staticmethod
+    def is_panda_gym(env_id: str) -> bool:
+        return False
+
+    @staticmethod
+    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
+        if "critic_learning_rate" in hyperparams:
+            critic = ExperimentManager._preprocess_schedules({"learning_rate": hyperparams["critic_learning_rate"]})
+            hyperparams["critic_learning_rate"] = critic["learning_rate"]
+        return hyperparams
+
+    def create_callbacks(self) -> None:
+        # Called once, after the hyperparameters (and so the env_kwargs) are known, before any evaluation exists
+        probe = self.create_envs(1, eval_env=True)
+        self.n_eval_episodes *= probe.n_agents
+        probe.close()
+        super().create_callbacks()
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        """
+        :param n_envs: number of env copies
+        :param eval_env: whether it is the evaluation env (not logged; ``eval_env_kwargs``)
+        :param no_log: do not write the monitor file (hyperparameter optimization)
+        :return: the multi-agent VecEnv
+        """
+        unsupported = {
+            "normalize": self.normalize,
+            "frame_stack": self.frame_stack,
+            "env_wrapper": self.env_wrapper,
+            "vec_env_wrapper": self.vec_env_wrapper,
+        }
+        given = [key for key, value in unsupported.items() if value]
+        if given:
+            raise ValueError(
+                f"The hyperparameters {given} wrap the env, which the multi-agent VecEnv does not support "
+                "(a wrapper would treat each agent as an env); remove them from the hyperparameter file."
+            )
+        log_dir = None if eval_env or no_log else self.save_path
+        env_kwargs = self.env_kwargs
+        if eval_env and self._eval_env_kwargs_args is not None:
+            # rl_zoo3 keeps the command line's env_kwargs for evaluation even when the file sets some: without
+            # --eval-env-kwargs the evaluation env is built as the training env
+            env_kwargs = self.eval_env_kwargs
+        return make_zoo_vec_env(self.env_name.gym_id, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs, monitor_dir=log_dir)
+
+    def objective(self, trial: optuna.Trial) -> float:
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        return super().objective(trial)

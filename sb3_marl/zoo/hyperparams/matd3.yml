@@ -1,0 +1,65 @@
+# MATD3: MADDPG's critics with TD3's twin critics, delayed actor and target smoothing.
+#
+# One entry per paper scenario. Common to all (SPEC "Hyperparameters", paper Table 2): 2,000,000 steps,
+# 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95, actor lr 0.001, critic lr 0.01.
+# Not in the paper's tables, from the code base it builds on: buffer 500,000, tau 0.01, 100,000 initial
+# uniformly random steps. Per entry: the batch size of the table named in its comment.
+# The paper evaluates every 1,000 steps over 10 episodes: add --eval-freq 1000 --eval-episodes 10.
+# `default` (the common settings) serves mpe2 ids and envs added with sb3_marl.zoo.register_env.
+# MATD3 is not in the paper: these entries use the paper's settings so that it compares with MADDPG.
+
+default: &paper
+  n_timesteps: !!float 2e6
+  policy: MlpPolicy
+  learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-2
+  buffer_size: 500000
+  learning_starts: 100000
+  batch_size: 256
+  tau: 0.01
+  gamma: 0.95
+  epsilon: 0.1
+  noise_rate: 0.1
+
+predator-prey:  # paper Table 3: batch 256
+  <<: *paper
+  batch_size: 256
+  env_kwargs:
+    max_cycles: 100
+
+spread-3a:  # paper Table 4: batch 128
+  <<: *paper
+  batch_size: 128
+  env_kwargs:
+    max_cycles: 100
+
+spread-6a:  # paper Table 5: batch 32
+  <<: *paper
+  batch_size: 32
+  env_kwargs:
+    max_cycles: 100
+
+spread-9a:  # paper Table 5: batch 32
+  <<: *paper
+  batch_size: 32
+  env_kwargs:
+    max_cycles: 100
+
+tunnel:  # paper Table 6: batch 128
+  <<: *paper
+  batch_size: 128
+  env_kwargs:
+    max_cycles: 100
+
+simple-tunnel-3a:  # paper Table 6: batch 128
+  <<: *paper
+  batch_size: 128
+  env_kwargs:
+    max_cycles: 100
+
+simple-tunnel-6a:  # paper Table 7: batch 32, critic lr 0.001
+  <<: *paper
+  batch_size: 32
+  critic_learning_rate: !!float 0.001
+  env_kwargs:
+    max_cycles: 100
