@@ -8,10 +8,15 @@ with open(os.path.join("sb3_marl", "version.txt")) as file_handler:
 with open("README.md", encoding="utf-8") as file_handler:
     long_description = file_handler.read()
 
+# rl_zoo3's optuna report needs pandas; enjoy --record writes GIF/MP4 with imageio (+ its ffmpeg for MP4)
+ZOO = ["rl_zoo3>=2.9,<3", "optuna>=3", "pyyaml", "pandas", "imageio", "imageio-ffmpeg"]
+# rl_zoo3's plot_train / all_plots / plot_from_file, and the benchmark plots
+PLOTS = ["matplotlib", "pandas", "seaborn", "scipy", "pytablewriter"]
+
 setup(
     name="sb3_marl",
     packages=find_packages(exclude=("tests", "tests.*", "benchmarks", "examples")),
-    package_data={"sb3_marl": ["py.typed", "version.txt"]},
+    package_data={"sb3_marl": ["py.typed", "version.txt", "zoo/hyperparams/*.yml"]},
     install_requires=[
         # A range, never a pin: SB3 needs torch>=2.8; install the CPU wheel first to avoid a CUDA build.
         "torch>=2.8,<3",
@@ -23,9 +28,10 @@ setup(
         "numpy>=1.24",
     ],
     extras_require={
-        "tests": ["pytest", "pytest-timeout", "ruff", "tensorboard", "tqdm", "rich"],
-        "zoo": ["rl_zoo3>=2.7", "optuna", "pyyaml"],
-        "plots": ["matplotlib", "pandas"],
+        # The tests cover the rl-zoo workflow and its plots, so they need both extras
+        "tests": ["pytest", "pytest-timeout", "ruff", "tensorboard", "tqdm", "rich", *ZOO, *PLOTS],
+        "zoo": ZOO,
+        "plots": PLOTS,
         "extra": ["tensorboard", "tqdm", "rich"],
     },
     description="Multi-agent off-policy continuous-control RL (MADDPG, MADDPG-L, IDDPG, ...) "

@@ -5,6 +5,7 @@ import socket
 from typing import Any
 
 import optuna
+from optuna.samplers import BaseSampler
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -27,6 +28,8 @@ class MultiAgentExperimentManager(ExperimentManager):
       trial evaluation) counts an episode per VecEnv slot, i.e. once per agent, so it is asked for
       ``n_eval_episodes * n_agents``, which runs exactly ``n_eval_episodes`` episodes, each counted once per agent
       (means and standard deviations are unchanged by the repetition);
+    - with a shared ``--storage`` each worker seeds its optuna sampler independently (the same ``--seed`` in
+      every worker would make them all propose the same trials);
     - every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` user attribute.
     """
 
@@ -96,7 +99,19 @@ class MultiAgentExperimentManager(ExperimentManager):
             # rl_zoo3 keeps the command line's env_kwargs for evaluation even when the file sets some: without
             # --eval-env-kwargs the evaluation env is built as the training env
             env_kwargs = self.eval_env_kwargs
-        return make_zoo_vec_env(self.env_name.gym_id, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs, monitor_dir=log_dir)
+        env_id = self.env_name.gym_id
+        return make_zoo_vec_env(env_id, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs, monitor_dir=log_dir)
+
+    def _create_sampler(self, sampler_method: str) -> BaseSampler:
+        if self.storage is None:
+            return super()._create_sampler(sampler_method)
+        # Workers sharing a storage are usually started with the same command line: seeded alike, their samplers
+        # would propose the same trials, so each worker draws its sampler's seed from the OS
+        seed, self.seed = self.seed, None
+        try:
+            return super()._create_sampler(sampler_method)
+        finally:
+            self.seed = seed
 
     def objective(self, trial: optuna.Trial) -> float:
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")

@@ -1,0 +1,204 @@
+"""The rl-zoo workflow: ``python -m sb3_marl.train`` / ``enjoy``, the shipped hyperparameter files, optuna, plots."""
+
+import os
+import pickle
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v2 as imageio
+import matplotlib
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+import yaml
+from stable_baselines3.common.monitor import load_results
+
+from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, make_zoo_vec_env, register_env
+from sb3_marl.zoo.enjoy import enjoy
+from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
+from sb3_marl.zoo.train import train, zoo_patched
+
+matplotlib.use("Agg")
+
+# A few hundred steps of 25-step episodes, updates from step 100
+TINY = ["-n", "300", "--eval-freq", "150", "--eval-episodes", "2", "--save-freq", "150"]
+TINY_PARAMS = ["-params", "learning_starts:100", "batch_size:32", "policy_kwargs:dict(net_arch=[16, 16])"]
+TINY_PARAMS += ["env_kwargs:dict(max_cycles=25)"]
+RUNS = [("maddpg", "spread-3a"), ("maddpg_lstm", "predator-prey")]
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory) -> Path:
+    """Two seeds of each run in ``RUNS``, trained with the command line into one log folder."""
+    folder = tmp_path_factory.mktemp("logs")
+    for algo, env in RUNS:
+        for seed in (1, 2):
+            argv = ["--algo", algo, "--env", env, "-f", str(folder), "--seed", str(seed), *TINY]
+            train([*argv, "-tb", str(folder / "tb"), *TINY_PARAMS])
+    return folder
+
+
+@pytest.mark.parametrize("algo, env", RUNS)
+def test_train_writes_rl_zoo_layout(logs: Path, algo: str, env: str):
+    for run in (1, 2):
+        path = logs / algo / f"{env}_{run}"
+        for name in [f"{env}.zip", "best_model.zip", "rl_model_150_steps.zip", "rl_model_300_steps.zip", "evaluations.npz"]:
+            assert (path / name).is_file(), name
+        for name in ["config.yml", "args.yml", "command.txt"]:
+            assert (path / env / name).is_file(), name
+        config = yaml.load((path / env / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+        assert config["batch_size"] == 32 and config["n_timesteps"] == 2e6  # the file's entry, with -params over it
+        # The monitor file: 300 steps of 25-step episodes, team return = sum of the agents'
+        episodes = load_results(str(path))
+        assert len(episodes) == 12 and (episodes["l"] == 25).all()
+        agent_columns = [column for column in episodes.columns if column.startswith("r_")]
+        assert len(agent_columns) == 3
+        np.testing.assert_allclose(episodes["r"], episodes[agent_columns].sum(axis=1), rtol=1e-5)
+        # --eval-episodes 2 runs two env episodes, each counted once per agent slot by SB3's evaluate_policy
+        evaluations = np.load(path / "evaluations.npz")
+        assert list(evaluations["timesteps"]) == [150, 300]
+        for results in evaluations["results"]:
+            assert len(results) == 6 and len(set(results[:3])) == 1 and len(set(results[3:])) == 1
+    assert any((logs / "tb" / env).glob(f"{ALGOS[algo].__name__}_*/events.out.tfevents.*"))
+
+
+@pytest.mark.parametrize("algo, env", RUNS)
+def test_enjoy_plays_the_latest_run(logs: Path, algo: str, env: str, capsys):
+    result = enjoy(["--algo", algo, "--env", env, "-f", str(logs), "-n", "3", "--no-render"])
+    out = capsys.readouterr().out
+    assert f"{algo}/{env}_2/{env}.zip" in out  # the latest run
+    episodes = [float(value) for value in re.findall(r"Episode \d+: team return (-?[\d.]+), length 25", out)]
+    assert len(episodes) == 3
+    mean = float(re.search(r"Mean team return: (-?[\d.]+) \+/- ([\d.]+)", out).group(1))
+    assert mean == pytest.approx(np.mean(episodes), abs=0.01)
+    agents = dict(re.findall(r"(\w+) (-?[\d.]+)", out.split("Mean agent returns:")[1].splitlines()[0]))
+    assert len(agents) == 3
+    assert sum(float(value) for value in agents.values()) == pytest.approx(mean, abs=0.05)
+    assert result["team_returns"] == pytest.approx(episodes, abs=0.01)
+
+
+def test_enjoy_records_a_gif_and_an_mp4(logs: Path, tmp_path: Path):
+    base = ["--algo", "maddpg_lstm", "--env", "predator-prey", "-f", str(logs), "--exp-id", "1", "-n", "1"]
+    gif = enjoy([*base, "--record", "--load-best"])["video"]
+    assert gif == str(logs / "maddpg_lstm" / "predator-prey_1" / "videos" / "best-model-maddpg_lstm-predator-prey.gif")
+
+    frames = imageio.mimread(gif)
+    assert len(frames) == 25 and frames[0].shape[:2] == (600, 600)
+    mp4 = tmp_path / "play.mp4"
+    enjoy([*base, "--record", str(mp4), "--load-checkpoint", "150"])
+    assert mp4.stat().st_size > 1000
+    with pytest.raises(ValueError, match="gif or an .mp4"):
+        enjoy([*base, "--record", str(tmp_path / "play.avi")])
+
+
+def test_rl_zoo_plots_read_the_logs(logs: Path, tmp_path: Path, monkeypatch):
+    import matplotlib.pyplot as plt
+    from rl_zoo3.plots import all_plots, plot_from_file, plot_train
+
+    # plot_train: the training curve of every run, from the monitor files
+    monkeypatch.setattr(plt, "show", lambda: None)
+    plt.close("all")
+    monkeypatch.setattr(sys, "argv", ["plot_train", "-a", "maddpg", "-e", "spread-3a", "-f", str(logs), "-w", "4"])
+    plot_train()
+    labels = sorted(line.get_label() for line in plt.gca().get_lines())
+    assert labels == ["spread-3a_1", "spread-3a_2"]
+    assert max(plt.gca().get_lines()[0].get_xdata()) == 300  # x: env steps (episode lengths summed)
+    # all_plots: the evaluations of both seeds, aggregated; plot_from_file draws them
+    output = tmp_path / "results"
+    argv = ["all_plots", "-a", "maddpg", "maddpg_lstm", "-e", "spread-3a", "predator-prey", "-f", str(logs), "--no-display"]
+    monkeypatch.setattr(sys, "argv", [*argv, "-o", str(output), "-max", "300"])
+    all_plots()
+    with open(f"{output}.pkl", "rb") as file:
+        results = pickle.load(file)
+    curve = results["spread-3a"][f"MADDPG-{logs}"]
+    assert list(curve["timesteps"]) == [150, 300] and len(curve["last_evals"]) == 2
+    assert f"MADDPG_LSTM-{logs}" in results["predator-prey"]
+    argv = ["plot_from_file", "-i", f"{output}.pkl", "--keep-envs", "spread-3a", "-o", str(tmp_path / "curves")]
+    argv += ["--format", "png"]
+    monkeypatch.setattr(sys, "argv", argv)
+    plot_from_file()
+    assert (tmp_path / "curves").stat().st_size > 1000
+
+
+def test_optuna_workers_share_one_storage(tmp_path: Path):
+    storage = tmp_path / "study.log"
+    command = [sys.executable, "-m", "sb3_marl.train", "--algo", "maddpg", "--env", "spread-3a", "-optimize"]
+    command += ["--storage", str(storage), "--study-name", "tiny", "--n-trials", "2", "-n", "100", "--n-evaluations", "1"]
+    command += ["--eval-episodes", "1", "--no-optim-plots", "--sampler", "random", "--pruner", "none", "--seed", "3"]
+    command += ["-f", str(tmp_path / "logs"), "-params", "learning_starts:50", "env_kwargs:dict(max_cycles=25)"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    workers = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env) for _ in range(2)]
+    outputs = [worker.communicate(timeout=300)[0].decode() for worker in workers]
+    for worker, output in zip(workers, outputs, strict=True):
+        assert worker.returncode == 0, output[-3000:]
+    study = optuna.load_study(
+        study_name="tiny", storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    )
+    complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) >= 4
+    assert len({trial.user_attrs["worker"] for trial in complete}) == 2  # both workers contributed
+    # Same --seed in both workers, yet their samplers proposed different trials
+    assert len({trial.params["learning_rate"] for trial in complete}) == len(complete)
+    assert all(np.isfinite(trial.value) for trial in complete)
+    reports = list((tmp_path / "logs" / "maddpg").glob("report_spread-3a_*.csv"))
+    assert reports and len(pd.read_csv(reports[0])) >= 2
+
+
+def _entries() -> list[tuple[str, str]]:
+    entries = []
+    for algo in ALGOS:
+        with open(HYPERPARAMS_DIR / f"{algo}.yml") as file:
+            entries += [(algo, env) for env in yaml.safe_load(file)]
+    return entries
+
+
+def test_every_algorithm_has_a_file_with_every_paper_scenario():
+    entries = set(_entries())
+    scenarios = ["predator-prey", "spread-3a", "spread-6a", "spread-9a", "tunnel", "simple-tunnel-3a", "simple-tunnel-6a"]
+    for algo in ALGOS:
+        team_only = algo == "facmac"  # FACMAC refuses the individual rewards of simple-tunnel
+        expected = [env for env in scenarios if not (team_only and env.startswith("simple-tunnel"))]
+        assert {env for name, env in entries if name == algo} == {"default", *expected}
+
+
+@pytest.mark.parametrize("algo, env", _entries())
+def test_every_hyperparameter_entry_constructs_its_model(algo: str, env: str, tmp_path: Path):
+    import argparse
+
+    env_id = "simple_spread_v4" if env == "default" else env
+    args = argparse.Namespace(algo=algo, env=env_id)
+    with zoo_patched():
+        manager = MultiAgentExperimentManager(args, algo, env_id, str(tmp_path), eval_freq=-1, n_timesteps=-1)
+        model, _ = manager.setup_experiment()
+    assert isinstance(model, ALGOS[algo]) and manager.n_timesteps == 2_000_000
+    with open(HYPERPARAMS_DIR / f"{algo}.yml") as file:
+        entry = yaml.safe_load(file)[env]
+    assert model.batch_size == entry["batch_size"] and model.learning_starts == entry["learning_starts"]
+    assert model.policy.critic.optimizer.param_groups[0]["lr"] == entry["critic_learning_rate"]
+    assert model.policy.actor.optimizer.param_groups[0]["lr"] == entry["learning_rate"]
+    assert (model.seq_len or 1) == entry.get("seq_len", 1)
+    assert type(model.policy) is model.policy_aliases[entry["policy"]]
+    model.env.close()
+
+
+def test_unknown_env_and_env_wrappers_are_clear_errors(tmp_path: Path):
+    with pytest.raises(ValueError, match="not found in gym registry"):
+        train(["--algo", "maddpg", "--env", "no-such-env"])
+    with pytest.raises(ValueError, match="Unknown env 'no-such-env'"):
+        make_zoo_vec_env("no-such-env")
+    conf = tmp_path / "conf.yml"
+    conf.write_text("spread-3a:\n  n_timesteps: 100\n  policy: MlpPolicy\n  normalize: true\n")
+    with pytest.raises(ValueError, match="normalize"):
+        train(["--algo", "maddpg", "--env", "spread-3a", "-f", str(tmp_path), "-conf", str(conf)])
+
+
+def test_registered_user_env_trains(tmp_path: Path):
+    from conftest import team_spread
+
+    register_env("my-team-spread", lambda max_cycles=25: team_spread(2, max_cycles))
+    argv = ["--algo", "facmac", "--env", "my-team-spread", "-f", str(tmp_path), "-n", "150", "--eval-freq", "-1"]
+    train([*argv, *TINY_PARAMS[:3]])
+    assert (tmp_path / "facmac" / "my-team-spread_1" / "my-team-spread.zip").is_file()
