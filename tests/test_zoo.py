@@ -1,5 +1,6 @@
 """The rl-zoo workflow: ``python -m sb3_marl.train`` / ``enjoy``, the shipped hyperparameter files, optuna, plots."""
 
+import argparse
 import os
 import pickle
 import re
@@ -166,8 +167,6 @@ def test_every_algorithm_has_a_file_with_every_paper_scenario():
 
 @pytest.mark.parametrize("algo, env", _entries())
 def test_every_hyperparameter_entry_constructs_its_model(algo: str, env: str, tmp_path: Path):
-    import argparse
-
     env_id = "simple_spread_v4" if env == "default" else env
     args = argparse.Namespace(algo=algo, env=env_id)
     with zoo_patched():
@@ -202,3 +201,13 @@ def test_registered_user_env_trains(tmp_path: Path):
     argv = ["--algo", "facmac", "--env", "my-team-spread", "-f", str(tmp_path), "-n", "150", "--eval-freq", "-1"]
     train([*argv, *TINY_PARAMS[:3]])
     assert (tmp_path / "facmac" / "my-team-spread_1" / "my-team-spread.zip").is_file()
+
+
+def test_progress_bar_counts_env_steps(tmp_path: Path):
+    from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
+
+    args = argparse.Namespace(algo="maddpg", env="spread-3a")
+    with zoo_patched():
+        manager = MultiAgentExperimentManager(args, "maddpg", "spread-3a", str(tmp_path), eval_freq=-1, show_progress=True)
+        manager.setup_experiment()
+    assert [type(callback) for callback in manager.callbacks] == [EnvStepProgressBarCallback]

@@ -7,8 +7,10 @@ from typing import Any
 import optuna
 from optuna.samplers import BaseSampler
 from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
 from sb3_marl.zoo import HYPERPARAMS_DIR, make_zoo_vec_env
 
 
@@ -28,6 +30,7 @@ class MultiAgentExperimentManager(ExperimentManager):
       trial evaluation) counts an episode per VecEnv slot, i.e. once per agent, so it is asked for
       ``n_eval_episodes * n_agents``, which runs exactly ``n_eval_episodes`` episodes, each counted once per agent
       (means and standard deviations are unchanged by the repetition);
+    - ``-P`` shows a progress bar counted in env steps (SB3's counts VecEnv slots, once per agent);
     - with a shared ``--storage`` each worker seeds its optuna sampler independently (the same ``--seed`` in
       every worker would make them all propose the same trials);
     - every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` user attribute.
@@ -38,26 +41,12 @@ class MultiAgentExperimentManager(ExperimentManager):
         if kwargs.get("config") is None:
             self.config = str(HYPERPARAMS_DIR / f"{self.algo}.yml")
 
+    @staticmethod
+    def _not_a_gym_family(env_id: str) -> bool:
+        return False
+
     # Our env ids are not gymnasium envs: none of rl_zoo3's env-family special cases apply.
-    @staticmethod
-    def is_atari(env_id: str) -> bool:
-        return False
-
-    @staticmethod
-    def is_minigrid(env_id: str) -> bool:
-        return False
-
-    @staticmethod
-    def is_bullet(env_id: str) -> bool:
-        return False
-
-    @staticmethod
-    def is_robotics_env(env_id: str) -> bool:
-        return False
-
-    @staticmethod
-    def is_panda_gym(env_id: str) -> bool:
-        return False
+    is_atari = is_minigrid = is_bullet = is_robotics_env = is_panda_gym = _not_a_gym_family
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -73,6 +62,10 @@ class MultiAgentExperimentManager(ExperimentManager):
         self.n_eval_episodes *= probe.n_agents
         probe.close()
         super().create_callbacks()
+        # SB3's progress bar advances by the VecEnv's slots, i.e. once per agent; ours by env steps
+        self.callbacks = [
+            EnvStepProgressBarCallback() if type(callback) is ProgressBarCallback else callback for callback in self.callbacks
+        ]
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         """
