@@ -61,6 +61,10 @@ def test_logger_keys_and_callbacks(tmp_path):
     assert np.isclose(team, sum(agents.values()))
     assert len(list((tmp_path / "ckpt").glob("maddpg_*_steps.zip"))) == 3
     assert eval_cb.evaluations_results and np.isfinite(eval_cb.last_mean_reward)
+    # n_eval_episodes counts env episodes: 2 per evaluation, each counted once per agent slot by SB3
+    for results in eval_cb.evaluations_results:
+        assert len(results) == 6 and len(set(results[:3])) == 1 and len(set(results[3:])) == 1
+    assert eval_cb.n_eval_env_episodes == 2 and eval_cb.n_eval_episodes == 6
     assert list((tmp_path / "tb").glob("MADDPG_1/events.out.tfevents.*"))
 
 

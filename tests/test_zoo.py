@@ -211,3 +211,14 @@ def test_progress_bar_counts_env_steps(tmp_path: Path):
         manager = MultiAgentExperimentManager(args, "maddpg", "spread-3a", str(tmp_path), eval_freq=-1, show_progress=True)
         manager.setup_experiment()
     assert [type(callback) for callback in manager.callbacks] == [EnvStepProgressBarCallback]
+
+
+def test_continue_training_from_a_saved_run(logs: Path, tmp_path: Path):
+    trained = logs / "maddpg_lstm" / "predator-prey_1" / "predator-prey.zip"
+    argv = ["--algo", "maddpg_lstm", "--env", "predator-prey", "-f", str(tmp_path), "-n", "100", "--eval-freq", "-1"]
+    train([*argv, "-i", str(trained), *TINY_PARAMS])
+    before = ALGOS["maddpg_lstm"].load(trained)
+    continued = ALGOS["maddpg_lstm"].load(tmp_path / "maddpg_lstm" / "predator-prey_1" / "predator-prey.zip")
+    # rl-zoo restarts the step count (so no update within learning_starts) but keeps the model and its updates
+    assert continued.num_timesteps == 100 and continued.seq_len == 3
+    assert continued._n_updates == before._n_updates > 0

@@ -7,7 +7,13 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CallbackList,
+    ConvertCallback,
+    EvalCallback,
+    ProgressBarCallback,
+)
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -30,6 +36,24 @@ class EnvStepProgressBarCallback(ProgressBarCallback):
     def _on_step(self) -> bool:
         self.pbar.update(self.model.n_copies)
         return True
+
+
+def count_env_episodes(callback: BaseCallback) -> None:
+    """
+    Make every ``EvalCallback`` on a :class:`MultiAgentVecEnv` (in ``callback`` or the lists in it) evaluate
+    ``n_eval_episodes`` episodes of the env. SB3's ``evaluate_policy`` counts an episode per VecEnv slot, i.e.
+    once per agent, so ``n_eval_episodes=10`` with 3 agents ran 4 env episodes, weighted unevenly. Asked for
+    ``n_eval_episodes * n_agents`` it runs exactly ``n_eval_episodes`` episodes of every copy's share, each counted
+    once per agent: means and standard deviations are those of the env episodes. Idempotent across ``learn`` calls.
+
+    :param callback: the callback passed to ``learn``
+    """
+    if isinstance(callback, CallbackList):
+        for child in callback.callbacks:
+            count_env_episodes(child)
+    elif isinstance(callback, EvalCallback) and isinstance(callback.eval_env, MultiAgentVecEnv):
+        env_episodes = callback.__dict__.setdefault("n_eval_env_episodes", callback.n_eval_episodes)
+        callback.n_eval_episodes = env_episodes * callback.eval_env.n_agents
 
 
 class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
@@ -316,11 +340,15 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     # --- rollouts --------------------------------------------------------------------------------------
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        """SB3's callback set-up, with a progress bar that counts env steps (SB3's counts VecEnv slots)."""
+        """
+        SB3's callback set-up, with a progress bar that counts env steps (SB3's counts VecEnv slots) and
+        ``EvalCallback``s that count env episodes (:func:`count_env_episodes`).
+        """
         if isinstance(callback, list):
             callback = CallbackList(callback)
         if not isinstance(callback, BaseCallback):
             callback = ConvertCallback(callback)
+        count_env_episodes(callback)
         if progress_bar:
             callback = CallbackList([callback, EnvStepProgressBarCallback()])
         callback.init_callback(self)

@@ -6,6 +6,7 @@ external algorithm packages (module-level ``ALGOS`` and sampler tables); env cre
 (:class:`~sb3_marl.zoo.exp_manager.MultiAgentExperimentManager`). Needs the ``zoo`` extra.
 """
 
+import importlib.util
 import pkgutil
 from collections.abc import Callable
 from pathlib import Path
@@ -17,6 +18,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.envs import list_envs, make_vec_env
+
+_missing = [name for name in ("rl_zoo3", "optuna", "yaml") if importlib.util.find_spec(name) is None]
+if _missing:
+    raise ImportError(f"sb3_marl.zoo needs {_missing}, which are not installed: pip install 'sb3_marl[zoo]'.")
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 

@@ -1,4 +1,4 @@
-"""rl_zoo3's ``ExperimentManager`` with our env, hyperparameter files and evaluation counting."""
+"""rl_zoo3's ``ExperimentManager`` with our env, hyperparameter files, progress bar and optuna workers."""
 
 import os
 import socket
@@ -26,10 +26,6 @@ class MultiAgentExperimentManager(ExperimentManager):
     - the evaluation env takes the training env's ``env_kwargs`` (also those of the hyperparameter file) unless
       ``--eval-env-kwargs`` is given;
     - ``critic_learning_rate`` accepts the same forms as ``learning_rate`` (a number or ``"lin_<value>"``);
-    - ``--eval-episodes`` counts episodes of the env: SB3's ``evaluate_policy`` (in ``EvalCallback`` and optuna's
-      trial evaluation) counts an episode per VecEnv slot, i.e. once per agent, so it is asked for
-      ``n_eval_episodes * n_agents``, which runs exactly ``n_eval_episodes`` episodes, each counted once per agent
-      (means and standard deviations are unchanged by the repetition);
     - ``-P`` shows a progress bar counted in env steps (SB3's counts VecEnv slots, once per agent);
     - with a shared ``--storage`` each worker seeds its optuna sampler independently (the same ``--seed`` in
       every worker would make them all propose the same trials);
@@ -57,10 +53,6 @@ class MultiAgentExperimentManager(ExperimentManager):
         return hyperparams
 
     def create_callbacks(self) -> None:
-        # Called once, after the hyperparameters (and so the env_kwargs) are known, before any evaluation exists
-        probe = self.create_envs(1, eval_env=True)
-        self.n_eval_episodes *= probe.n_agents
-        probe.close()
         super().create_callbacks()
         # SB3's progress bar advances by the VecEnv's slots, i.e. once per agent; ours by env steps
         self.callbacks = [

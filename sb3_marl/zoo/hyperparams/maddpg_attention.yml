@@ -1,12 +1,13 @@
 # MADDPG with the self-attention actor (paper: MADDPG-ATTENTIONactor).
 #
 # One entry per paper scenario. Common to all (SPEC "Hyperparameters", paper Table 2): 2,000,000 steps,
-# 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95, actor lr 0.001, critic lr 0.01, 4 heads, feed-forward 256, dropout 0.1.
+# 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95, actor lr 0.001, critic lr 0.01, 4 heads,
+# feed-forward 256, dropout 0.1.
 # Not in the paper's tables, from the code base it builds on: buffer 500,000, tau 0.01, 100,000 initial
 # uniformly random steps. Per entry: the batch size and seq_len of the table named in its comment.
 # The paper evaluates every 1,000 steps over 10 episodes: add --eval-freq 1000 --eval-episodes 10.
 # `default` (the common settings) serves mpe2 ids and envs added with sb3_marl.zoo.register_env.
-# Fig. 12 runs it with seq_len 5 on predator-prey and spread: add -params seq_len:5 to predator-prey.
+# Fig. 12 runs it with seq_len 5 on predator-prey and spread-3a: add -params seq_len:5 on predator-prey.
 
 default: &paper
   n_timesteps: !!float 2e6
