@@ -20,6 +20,7 @@ from stable_baselines3.common.monitor import load_results
 from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, make_zoo_vec_env, register_env
 from sb3_marl.zoo.enjoy import enjoy
 from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
+from sb3_marl.zoo.plot import plot_curves
 from sb3_marl.zoo.train import train, zoo_patched
 
 matplotlib.use("Agg")
@@ -122,6 +123,9 @@ def test_rl_zoo_plots_read_the_logs(logs: Path, tmp_path: Path, monkeypatch):
     monkeypatch.setattr(sys, "argv", argv)
     plot_from_file()
     assert (tmp_path / "curves").stat().st_size > 1000
+    # Our saver for the curves (plot_from_file only shows them)
+    assert plot_curves(f"{output}.pkl", str(tmp_path / "curves.png")) == ["spread-3a", "predator-prey"]
+    assert imageio.imread(tmp_path / "curves.png").shape[1] == 2 * 5 * 120  # two panels of 5 inches at 120 dpi
 
 
 def test_optuna_workers_share_one_storage(tmp_path: Path):
