@@ -226,3 +226,21 @@ def test_continue_training_from_a_saved_run(logs: Path, tmp_path: Path):
     # rl-zoo restarts the step count (so no update within learning_starts) but keeps the model and its updates
     assert continued.num_timesteps == 100 and continued.seq_len == 3
     assert continued._n_updates == before._n_updates > 0
+
+
+@pytest.mark.parametrize("algo", list(ALGOS))
+def test_sampled_hyperparameters_construct_the_model(algo: str):
+    from sb3_marl.zoo.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
+
+    trial = optuna.trial.FixedTrial(
+        {"learning_rate": 3e-4, "critic_learning_rate": 3e-3, "batch_size": 64, "tau": 0.02, "gamma": 0.98,
+         "epsilon": 0.2, "noise_rate": 0.05, "net_arch": "big", "seq_len": 10}
+    )
+    sampled = HYPERPARAMS_SAMPLER[algo](trial, 5, 1, {})
+    assert sampled == HYPERPARAMS_CONVERTER[algo](trial.params)  # what --trial-id reloads
+    policy = "LstmPolicy" if "seq_len" in sampled else "MlpPolicy"
+    model = ALGOS[algo](policy, "spread-3a", learning_starts=10, **sampled)
+    assert model.policy_kwargs["net_arch"] == [256, 256] and model.batch_size == 64
+    assert model.policy.critic.optimizer.param_groups[0]["lr"] == 3e-3
+    assert (model.seq_len == 10) == (algo in {"maddpg_lstm", "maddpg_attention", "maddpg_transformer"})
+    model.learn(20)
