@@ -20,6 +20,7 @@ from stable_baselines3.common.monitor import load_results
 from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, make_zoo_vec_env, register_env
 from sb3_marl.zoo.enjoy import enjoy
 from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
+from sb3_marl.zoo.hyperparams_opt import NET_ARCHS
 from sb3_marl.zoo.plot import plot_curves
 from sb3_marl.zoo.train import train, zoo_patched
 
@@ -150,6 +151,13 @@ def test_optuna_workers_share_one_storage(tmp_path: Path):
     assert all(np.isfinite(trial.value) for trial in complete)
     reports = list((tmp_path / "logs" / "maddpg").glob("report_spread-3a_*.csv"))
     assert reports and len(pd.read_csv(reports[0])) >= 2
+    # A stored trial's hyperparameters train a run (trial 0 cannot be picked: rl_zoo3 tests `if trial_id`)
+    train(["--algo", "maddpg", "--env", "spread-3a", "--storage", str(storage), "--study-name", "tiny", "--trial-id", "1"]
+          + ["-n", "60", "--eval-freq", "-1", "-f", str(tmp_path / "best"), "-params", "learning_starts:50"])
+    config_file = tmp_path / "best" / "maddpg" / "spread-3a_1" / "spread-3a" / "config.yml"
+    config = yaml.load(config_file.read_text(), Loader=yaml.UnsafeLoader)
+    assert config["learning_rate"] == study.trials[1].params["learning_rate"]
+    assert config["policy_kwargs"]["net_arch"] == NET_ARCHS[study.trials[1].params["net_arch"]]
 
 
 def _entries() -> list[tuple[str, str]]:
@@ -196,6 +204,8 @@ def test_unknown_env_and_env_wrappers_are_clear_errors(tmp_path: Path):
     conf.write_text("spread-3a:\n  n_timesteps: 100\n  policy: MlpPolicy\n  normalize: true\n")
     with pytest.raises(ValueError, match="normalize"):
         train(["--algo", "maddpg", "--env", "spread-3a", "-f", str(tmp_path), "-conf", str(conf)])
+    with pytest.raises(ValueError, match="--vec-env subproc is not supported"):
+        train(["--algo", "maddpg", "--env", "spread-3a", "-f", str(tmp_path), "--vec-env", "subproc"])
 
 
 def test_registered_user_env_trains(tmp_path: Path):

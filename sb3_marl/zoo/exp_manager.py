@@ -8,7 +8,7 @@ import optuna
 from optuna.samplers import BaseSampler
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.callbacks import ProgressBarCallback
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
 from sb3_marl.zoo import HYPERPARAMS_DIR, make_zoo_vec_env
@@ -72,6 +72,11 @@ class MultiAgentExperimentManager(ExperimentManager):
             "env_wrapper": self.env_wrapper,
             "vec_env_wrapper": self.vec_env_wrapper,
         }
+        if self.vec_env_class is not DummyVecEnv:
+            raise ValueError(
+                f"--vec-env {self.args.vec_env} is not supported: the env copies (n_envs) step in this process, "
+                "inside the multi-agent VecEnv. Leave --vec-env at its default."
+            )
         given = [key for key, value in unsupported.items() if value]
         if given:
             raise ValueError(
