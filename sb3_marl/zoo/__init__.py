@@ -102,11 +102,7 @@ def make_zoo_vec_env(
     if env_id in _CUSTOM_ENVS:
         factory = _CUSTOM_ENVS[env_id]
         return make_vec_env(lambda: factory(**env_kwargs), n_envs=n_envs, seed=seed, monitor_dir=monitor_dir)
-    if env_id not in env_ids():
-        raise ValueError(
-            f"Unknown env {env_id!r}. Known: {env_ids()}; register your own PettingZoo env with "
-            "sb3_marl.zoo.register_env in a module passed with --gym-packages."
-        )
+    # make_vec_env knows the scenario names and mpe2 ids, and says so for any other name
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor_dir)
 
 

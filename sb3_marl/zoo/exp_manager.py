@@ -66,17 +66,17 @@ class MultiAgentExperimentManager(ExperimentManager):
         :param no_log: do not write the monitor file (hyperparameter optimization)
         :return: the multi-agent VecEnv
         """
+        if self.vec_env_class is not DummyVecEnv:
+            raise ValueError(
+                f"--vec-env {self.args.vec_env} is not supported: the env copies (n_envs) step in this process, "
+                "inside the multi-agent VecEnv. Leave --vec-env at its default."
+            )
         unsupported = {
             "normalize": self.normalize,
             "frame_stack": self.frame_stack,
             "env_wrapper": self.env_wrapper,
             "vec_env_wrapper": self.vec_env_wrapper,
         }
-        if self.vec_env_class is not DummyVecEnv:
-            raise ValueError(
-                f"--vec-env {self.args.vec_env} is not supported: the env copies (n_envs) step in this process, "
-                "inside the multi-agent VecEnv. Leave --vec-env at its default."
-            )
         given = [key for key, value in unsupported.items() if value]
         if given:
             raise ValueError(
