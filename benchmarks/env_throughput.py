@@ -25,7 +25,8 @@ import numpy as np
 from mpe2 import simple_spread_v4, simple_tag_v4
 from pettingzoo import ParallelEnv
 
-from sb3_marl.envs.registry import list_envs, make_env
+from sb3_marl.envs import make_env
+from sb3_marl.envs.registry import SCENARIOS
 
 MAX_CYCLES = 100
 
@@ -71,7 +72,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5, help="runs per env (the median is reported)")
     parser.add_argument("--episodes", type=int, default=5, help="100-step episodes per run")
-    parser.add_argument("--envs", nargs="*", default=list(list_envs()), help="scenario names")
+    parser.add_argument("--envs", nargs="*", default=list(SCENARIOS), help="scenario names")
     parser.add_argument("--out", default=os.path.join("benchmarks", "results", "env_throughput.jsonl"))
     args = parser.parse_args()
     if args.repeats < 1 or args.episodes < 1:

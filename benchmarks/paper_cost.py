@@ -28,8 +28,8 @@ import time
 import torch as th
 
 from sb3_marl import evaluate_policy
-from sb3_marl.zoo import make_zoo_vec_env
-from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
+from sb3_marl.common.env_util import make_vec_env
+from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager
 from sb3_marl.zoo.train import zoo_patched
 
 TOTAL, WARMUP, EVAL_STEPS = 2_000_000, 100_000, 2_000_000
@@ -84,7 +84,7 @@ def measure(algo: str, env: str, seq_len: int | None, repeats: int, chunk_second
         warm = chunked_rate(learn, 100, repeats, chunk_seconds)  # still inside learning_starts: random actions
         model.learning_starts = 0  # the buffer holds more than a batch by now
         train = chunked_rate(learn, 10, repeats, chunk_seconds)
-        eval_env = make_zoo_vec_env(env, seed=1, env_kwargs=env_kwargs)
+        eval_env = make_vec_env(env, seed=1, env_kwargs=env_kwargs)
         episode_steps = env_kwargs.get("max_cycles", 100)
 
         def evaluate(steps: int) -> None:

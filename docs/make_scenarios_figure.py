@@ -13,7 +13,8 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import numpy as np
 import pygame
 
-from sb3_marl.envs.registry import list_envs, make_env
+from sb3_marl.envs import make_env
+from sb3_marl.envs.registry import SCENARIOS
 from sb3_marl.envs.scenarios._world import (
     AGENT_COLOR,
     OBSTACLE_COLOR,
@@ -67,7 +68,7 @@ def main(out: str) -> None:
     """Render the scenarios and write the picture to ``out``."""
     pygame.font.init()
     font = pygame.font.Font(None, 23)
-    names = list(list_envs())
+    names = list(SCENARIOS)
     rows = (len(names) + 1 + COLUMNS - 1) // COLUMNS  # one more cell for the legend
     figure = pygame.Surface((COLUMNS * PANEL, rows * (PANEL + TITLE)))
     figure.fill((255, 255, 255))

@@ -5,7 +5,28 @@ from conftest import TINY, spread, tag
 from toy_envs import ToyEnv
 
 from sb3_marl import MADDPG
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 from sb3_marl.envs import make_vec_env
+
+
+class RecordingVecEnv(MultiAgentVecEnv):
+    """The multi-agent VecEnv, recording what it returned: the observations and state of each step, and so on."""
+
+    def reset(self):
+        obs = super().reset()
+        self.obs, self.states, self.steps = [obs], [self.get_state()], []
+        return obs
+
+    def step_async(self, actions):
+        self.sent_actions = np.array(actions, copy=True)
+        super().step_async(actions)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = super().step_wait()
+        self.obs.append(obs)
+        self.states.append(self.get_state())
+        self.steps.append({"actions": self.sent_actions, "rewards": rewards, "dones": dones, "infos": infos})
+        return obs, rewards, dones, infos
 
 
 def test_slots_follow_supersuit_order():
@@ -71,3 +92,35 @@ def test_buffer_wraps():
     buf = model.replay_buffer
     assert buf.buffer_size == 20 and buf.full and buf.size() == 20
     assert buf.sample(8).observations.shape == (3, 8, 18)
+
+
+def test_buffer_stores_what_the_env_returned():
+    env = RecordingVecEnv([tag, tag])
+    env.seed(0)
+    # 50 steps of each copy: random actions, then (past learning_starts) the policy's; tag's episodes end at step 25.
+    model = MADDPG("MlpPolicy", env, seed=0, **TINY).learn(100)
+    buf, n, n_agents = model.replay_buffer, 50, env.n_agents
+    assert buf.pos == len(env.steps) == n
+
+    def per_copy(key):  # (n, n_copies, n_agents, ...) from the per-slot arrays of every step
+        values = np.stack([step[key] for step in env.steps])
+        return values.reshape(n, 2, n_agents, *values.shape[2:])
+
+    np.testing.assert_array_equal(buf.rewards[:n], per_copy("rewards"))
+    dones = per_copy("dones")
+    np.testing.assert_array_equal(buf.dones[:n], dones)
+    assert dones[[24, 49]].all() and dones.sum() == 2 * 2 * n_agents
+    # What the env was sent is the stored scaled action in the agents' units.
+    np.testing.assert_allclose(model.policy.unscale_action(buf.actions[:n]), per_copy("actions"), rtol=1e-6, atol=1e-7)
+    obs = np.stack(env.obs).reshape(n + 1, 2, n_agents, -1)
+    np.testing.assert_array_equal(buf.observations[:n], obs[:n])
+    # The next observation is the following step's, except at an episode's end: the terminal one, not the reset one.
+    next_obs, next_states = obs[1:].copy(), np.stack(env.states[1:])
+    for t, copy in zip(*np.nonzero(dones[:, :, 0]), strict=True):
+        infos = env.steps[t]["infos"][copy * n_agents : (copy + 1) * n_agents]
+        next_obs[t, copy] = [info["terminal_observation"] for info in infos]
+        next_states[t, copy] = infos[0]["terminal_state"]
+        assert not np.array_equal(next_obs[t, copy], obs[t + 1, copy])
+    np.testing.assert_array_equal(buf.next_observations[:n], next_obs)
+    np.testing.assert_array_equal(buf.states[:n], np.stack(env.states[:n]))
+    np.testing.assert_array_equal(buf.next_states[:n], next_states)

@@ -5,7 +5,8 @@ import pytest
 from mpe2._mpe_utils.core import World
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from sb3_marl.envs.registry import list_envs, make_env
+from sb3_marl.envs import list_envs, make_env, mpe2_env_ids
+from sb3_marl.envs.registry import SCENARIOS
 from sb3_marl.envs.scenarios import PredatorPreyEnv, SimpleTunnelEnv, SpreadEnv, TunnelEnv
 
 NAMES = ["predator-prey", "spread-3a", "spread-6a", "spread-9a", "tunnel", "simple-tunnel-3a", "simple-tunnel-6a"]
@@ -37,7 +38,9 @@ def step_in_place(env):
 
 
 def test_registry_names_and_errors():
-    assert list(list_envs()) == NAMES
+    assert list(SCENARIOS) == NAMES
+    # Every scenario and mpe2 id is registered by name, each with a description.
+    assert set(list_envs()) >= {*NAMES, *mpe2_env_ids()} and "simple_spread_v4" in list_envs()
     assert all(isinstance(text, str) and text for text in list_envs().values())
     with pytest.raises(ValueError, match="spread-3a"):
         make_env("spread-4a")

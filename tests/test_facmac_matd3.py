@@ -21,7 +21,20 @@ def test_facmac_runs_on_mpe2_spread(n_envs):
 @pytest.mark.parametrize("name", TEAM_ENVS)
 def test_run_on_team_scenarios(algo, name):
     env = make_vec_env(name, n_envs=2, seed=0, env_kwargs={"max_cycles": 25})
-    algo("MlpPolicy", env, seed=0, **TINY).learn(200)
+    model = algo("MlpPolicy", env, seed=0, **TINY)
+    before = {key: p.detach().clone() for key, p in model.policy.named_parameters()}
+    model.learn(200)
+    # 100 steps of each of the 2 copies: one update per step past learning_starts=50, 4 episodes of 25 per copy.
+    assert model.num_timesteps == 200 and model._n_updates == (200 - 50) // 2
+    assert len(model.ep_info_buffer) == 8 and all(ep["l"] == 25 for ep in model.ep_info_buffer)
+    for ep in model.ep_info_buffer:  # a team reward: every agent got the same return, the team's share
+        returns = list(ep["agent_returns"].values())
+        assert np.isfinite(ep["r"]) and np.allclose(returns, ep["r"] / len(returns))
+    for key in ("train/critic_loss", "train/actor_loss"):
+        assert np.isfinite(model.logger.name_to_value[key]), key
+    # Every network learned: actors, critics (FACMAC's mixer too) and their targets.
+    unchanged = [key for key, p in model.policy.named_parameters() if th.equal(p.detach(), before[key])]
+    assert not unchanged
 
 
 @pytest.mark.parametrize("mixer", ["nonmonotonic", "monotonic", "vdn"])
@@ -122,10 +135,10 @@ def test_matd3_smooths_target_actions():
 
 
 @pytest.mark.parametrize("mode", ["joint", "own", "local"])
-def test_matd3_critic_modes(tmp_path, mode):
-    model = MATD3("MlpPolicy", make_vec_env(spread, seed=0), critic_mode=mode, seed=0, **TINY).learn(100)
-    assert model.critic.mode == mode
+def test_matd3_critic_inputs(tmp_path, mode):
+    model = MATD3("MlpPolicy", make_vec_env(spread, seed=0), critic_input=mode, seed=0, **TINY).learn(100)
+    assert model.critic.critic_input == mode
     model.save(tmp_path / "matd3")
-    assert MATD3.load(tmp_path / "matd3").critic.mode == mode
-    with pytest.raises(ValueError, match="critic_mode"):
-        MATD3("MlpPolicy", spread(), critic_mode="shared")
+    assert MATD3.load(tmp_path / "matd3").critic.critic_input == mode
+    with pytest.raises(ValueError, match="critic_input"):
+        MATD3("MlpPolicy", spread(), critic_input="shared")

@@ -23,9 +23,9 @@ def _naive_q(critic, layout, obs, state, actions, group, agent):
     """Critic ``group`` (of agent ``agent``) on one explicitly built input, layer by layer."""
     first = critic.input_layer
     parts_shared, parts_own = [], []
-    if critic.mode == "joint":
+    if critic.critic_input == "joint":
         parts_shared = [state, actions.transpose(0, 1).reshape(state.shape[0], -1)]
-    elif critic.mode == "own":
+    elif critic.critic_input == "own":
         parts_shared, parts_own = [state], [actions[agent]]
     else:
         parts_own = [obs[agent], actions[agent]]

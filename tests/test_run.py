@@ -1,14 +1,16 @@
 import numpy as np
 import pytest
 import supersuit as ss
+import torch as th
 from conftest import ALGOS, TINY, spread, tag
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_marl import MADDPG, evaluate_policy
-from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
-from sb3_marl.envs import list_envs, make_vec_env
+from sb3_marl.common.callbacks import EnvStepProgressBarCallback, MultiAgentEvalCallback
+from sb3_marl.envs import make_vec_env
+from sb3_marl.envs.registry import SCENARIOS
 
 
 @pytest.mark.parametrize("algo", ALGOS)
@@ -24,9 +26,17 @@ def test_run(algo, env_fn, n_envs):
     assert model.replay_buffer.size() * n_envs == 200
     assert model._n_updates > 0
     assert all(not np.allclose(b.numpy(), a.detach().numpy()) for b, a in zip(before, model.policy.parameters(), strict=True))
-    actions, _ = model.predict(env.reset(), deterministic=True)
+    obs = env.reset()
+    actions, _ = model.predict(obs, deterministic=True)
     assert actions.shape == (env.num_envs, env.action_space.shape[0])
-    assert env.action_space.contains(actions[0])
+    # The actors' outputs in [-1, 1], unscaled to the agents' bounds (MPE: [0, 1]), for every slot.
+    layout = env.layout
+    with th.no_grad():
+        scaled = model.actor(th.as_tensor(obs).view(n_envs, layout.n_agents, -1).transpose(0, 1)).transpose(0, 1)
+    expected = model.policy.unscale_action(scaled.numpy()).reshape(env.num_envs, -1)
+    np.testing.assert_allclose(actions, expected, rtol=1e-6)
+    low, high = (np.tile(bound, (n_envs, 1)) for bound in layout.padded_bounds())
+    assert (low <= actions).all() and (actions <= high).all() and (low == 0).all() and (high == 1).all()
 
 
 @pytest.mark.parametrize(
@@ -49,7 +59,7 @@ def test_env_forms(make):
 def test_logger_keys_and_callbacks(tmp_path):
     env = make_vec_env(spread, n_envs=1, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, tensorboard_log=str(tmp_path / "tb"), **TINY)
-    eval_cb = EvalCallback(make_vec_env(spread, seed=1), n_eval_episodes=2, eval_freq=100, log_path=str(tmp_path / "eval"))
+    eval_cb = MultiAgentEvalCallback(spread(), n_eval_episodes=2, eval_freq=100, log_path=str(tmp_path / "eval"))
     ckpt_cb = CheckpointCallback(save_freq=100, save_path=str(tmp_path / "ckpt"), name_prefix="maddpg")
     model.learn(300, callback=[eval_cb, ckpt_cb], progress_bar=True, log_interval=1)
     kv = model.logger.name_to_value
@@ -61,12 +71,23 @@ def test_logger_keys_and_callbacks(tmp_path):
     assert np.isclose(team, sum(agents.values()))
     assert len(list((tmp_path / "ckpt").glob("maddpg_*_steps.zip"))) == 3
     assert eval_cb.evaluations_results and np.isfinite(eval_cb.last_mean_reward)
-    # n_eval_episodes counts env episodes: 2 per evaluation, each counted once per agent slot by SB3
-    for results in eval_cb.evaluations_results:
-        assert len(results) == 6 and len(set(results[:3])) == 1 and len(set(results[3:])) == 1
-    assert eval_cb.n_eval_env_episodes == 2 and eval_cb.n_eval_episodes == 6
+    # n_eval_episodes counts env episodes, each once; the agents' returns are saved beside the team's
+    evaluations = np.load(tmp_path / "eval" / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [100, 200, 300] and eval_cb.n_eval_episodes == 2
+    assert evaluations["results"].shape == evaluations["ep_lengths"].shape == (3, 2)
+    assert evaluations["agent_results"].shape == (3, 2, 3) and evaluations["agents"].tolist() == list(env.agents)
+    np.testing.assert_allclose(evaluations["agent_results"].sum(axis=2), evaluations["results"], rtol=1e-5)
+    assert (evaluations["ep_lengths"] == 25).all()
     assert list((tmp_path / "tb").glob("MADDPG_1/events.out.tfevents.*"))
 
+
+
+def test_plain_eval_callback_is_refused():
+    # SB3's EvalCallback would count an episode per agent slot: refused, naming the replacement
+    eval_cb = EvalCallback(make_vec_env(spread, seed=1), n_eval_episodes=2, eval_freq=10)
+    model = MADDPG("MlpPolicy", make_vec_env(spread, seed=0), **TINY)
+    with pytest.raises(TypeError, match="MultiAgentEvalCallback"):
+        model.learn(20, callback=[eval_cb])
 
 
 def test_progress_bar_counts_env_steps():
@@ -110,7 +131,7 @@ def test_evaluate_policy_counts_each_episode_once():
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-@pytest.mark.parametrize("name", list(list_envs()))
+@pytest.mark.parametrize("name", list(SCENARIOS))
 def test_run_scenarios(algo, name):
     # The paper's scenarios, by name, with short episodes so that a few hundred steps see several of them.
     env = make_vec_env(name, n_envs=2, seed=0, env_kwargs={"max_cycles": 25})

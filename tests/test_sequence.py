@@ -22,7 +22,7 @@ def _filled_buffer(seq_len, episode_lens, n_steps, buffer_size):
     env = make_vec_env(lambda: CueEnv(n_agents=1))
     n_copies = len(episode_lens)
     buf = SequenceReplayBuffer(
-        buffer_size * n_copies, env.observation_space, env.action_space, layout=env.layout, n_envs=n_copies, seq_len=seq_len
+        buffer_size * n_copies, env.observation_space, env.action_space, layout=env.layout, n_copies=n_copies, seq_len=seq_len
     )
     history = [[] for _ in range(n_copies)]
     for t in range(n_steps):
@@ -87,7 +87,7 @@ def test_predict_step_by_step_equals_batched_windows(policy):
     model = MADDPG(policy, env, seq_len=4, seed=0, **SEQ_TINY).learn(120)
     # Play one episode (and a bit of the next) with predict, one step at a time, keeping the state.
     buf = SequenceReplayBuffer(
-        200, env.observation_space, env.action_space, layout=env.layout, n_envs=2, seq_len=4
+        200, env.observation_space, env.action_space, layout=env.layout, n_copies=2, seq_len=4
     )
     obs, state, starts = env.reset(), None, np.ones(env.num_envs, dtype=bool)
     played = []

@@ -14,14 +14,16 @@ import numpy as np
 import optuna
 import pandas as pd
 import pytest
+import torch as th
 import yaml
 from stable_baselines3.common.monitor import load_results
 
-from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, make_zoo_vec_env, register_env
+from sb3_marl.common.env_util import make_vec_env
+from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, register_env
 from sb3_marl.zoo.enjoy import enjoy
-from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
 from sb3_marl.zoo.hyperparams_opt import NET_ARCHS
 from sb3_marl.zoo.plot import plot_curves
+from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager
 from sb3_marl.zoo.train import train, zoo_patched
 
 matplotlib.use("Agg")
@@ -60,11 +62,11 @@ def test_train_writes_rl_zoo_layout(logs: Path, algo: str, env: str):
         agent_columns = [column for column in episodes.columns if column.startswith("r_")]
         assert len(agent_columns) == 3
         np.testing.assert_allclose(episodes["r"], episodes[agent_columns].sum(axis=1), rtol=1e-5)
-        # --eval-episodes 2 runs two env episodes, each counted once per agent slot by SB3's evaluate_policy
+        # --eval-episodes 2 runs two env episodes, each counted once, with every agent's return beside the team's
         evaluations = np.load(path / "evaluations.npz")
         assert list(evaluations["timesteps"]) == [150, 300]
-        for results in evaluations["results"]:
-            assert len(results) == 6 and len(set(results[:3])) == 1 and len(set(results[3:])) == 1
+        assert evaluations["results"].shape == (2, 2) and evaluations["agent_results"].shape == (2, 2, 3)
+        np.testing.assert_allclose(evaluations["agent_results"].sum(axis=2), evaluations["results"], rtol=1e-5)
     assert any((logs / "tb" / env).glob(f"{ALGOS[algo].__name__}_*/events.out.tfevents.*"))
 
 
@@ -199,7 +201,7 @@ def test_unknown_env_and_env_wrappers_are_clear_errors(tmp_path: Path):
     with pytest.raises(ValueError, match="not found in gym registry"):
         train(["--algo", "maddpg", "--env", "no-such-env"])
     with pytest.raises(ValueError, match="Unknown env 'no-such-env'"):
-        make_zoo_vec_env("no-such-env")
+        make_vec_env("no-such-env")
     conf = tmp_path / "conf.yml"
     conf.write_text("spread-3a:\n  n_timesteps: 100\n  policy: MlpPolicy\n  normalize: true\n")
     with pytest.raises(ValueError, match="normalize"):
@@ -218,7 +220,7 @@ def test_registered_user_env_trains(tmp_path: Path):
 
 
 def test_progress_bar_counts_env_steps(tmp_path: Path):
-    from sb3_marl.common.off_policy_algorithm import EnvStepProgressBarCallback
+    from sb3_marl.common.callbacks import EnvStepProgressBarCallback
 
     args = argparse.Namespace(algo="maddpg", env="spread-3a")
     with zoo_patched():
@@ -229,13 +231,19 @@ def test_progress_bar_counts_env_steps(tmp_path: Path):
 
 def test_continue_training_from_a_saved_run(logs: Path, tmp_path: Path):
     trained = logs / "maddpg_lstm" / "predator-prey_1" / "predator-prey.zip"
-    argv = ["--algo", "maddpg_lstm", "--env", "predator-prey", "-f", str(tmp_path), "-n", "100", "--eval-freq", "-1"]
+    argv = ["--algo", "maddpg_lstm", "--env", "predator-prey", "-f", str(tmp_path), "-n", "150", "--eval-freq", "-1"]
     train([*argv, "-i", str(trained), *TINY_PARAMS])
     before = ALGOS["maddpg_lstm"].load(trained)
     continued = ALGOS["maddpg_lstm"].load(tmp_path / "maddpg_lstm" / "predator-prey_1" / "predator-prey.zip")
-    # rl-zoo restarts the step count (so no update within learning_starts) but keeps the model and its updates
-    assert continued.num_timesteps == 100 and continued.seq_len == 3
-    assert continued._n_updates == before._n_updates > 0
+    # rl-zoo restarts the step count and the (unsaved) replay buffer, so the 50 steps past learning_starts=100
+    # make 50 updates: on top of the loaded model's 200 (300 steps), not from a fresh model
+    assert continued.num_timesteps == 150 and continued.seq_len == 3
+    assert before._n_updates == 200 and continued._n_updates == before._n_updates + 50
+    adam_steps = [model.critic.optimizer.state_dict()["state"][0]["step"].item() for model in (before, continued)]
+    assert adam_steps == [200, 250]
+    params, continued_params = before.get_parameters()["policy"], continued.get_parameters()["policy"]
+    assert params.keys() == continued_params.keys()
+    assert [key for key in params if th.equal(params[key], continued_params[key])] == []  # every network learned
 
 
 @pytest.mark.parametrize("algo", list(ALGOS))

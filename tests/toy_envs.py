@@ -16,27 +16,61 @@ class ToyEnv(ParallelEnv):
     :param obs_space: observation space of every agent (a Box by default)
     :param leave_at: step at which agent 0 terminates while the others go on (None: never)
     :param terminate_at: step at which every agent terminates (None: never, the episode is truncated)
+    :param act_dims: action size of each agent (None: 1 for every agent); its length sets the number of agents.
+        An agent moves by the mean of its action entries, each rescaled to [-1, 1] from its bounds
+    :param act_bounds: ``(low, high)`` of each agent's actions (None: (-1, 1) for every agent)
+    :param obs_dims: observation size of each agent, at least 2 (None: 2): ``[position, step, position, ...]``
+    :param team_reward: every agent gets the team's reward (minus the mean distance) instead of its own
+
+    Every step records the actions it received, ``{agent: array}``, in ``self.received_actions``.
     """
 
     metadata = {"name": "toy_v0", "render_modes": []}
 
-    def __init__(self, n_agents=2, max_steps=10, obs_space=None, leave_at=None, terminate_at=None):
+    def __init__(
+        self,
+        n_agents=2,
+        max_steps=10,
+        obs_space=None,
+        leave_at=None,
+        terminate_at=None,
+        act_dims=None,
+        act_bounds=None,
+        obs_dims=None,
+        team_reward=False,
+    ):
+        n_agents = len(act_dims) if act_dims is not None else n_agents
         self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
-        self._obs_space = obs_space or spaces.Box(-10.0, 10.0, (2,), np.float32)
+        self.act_dims = tuple(act_dims or (1,) * n_agents)
+        self.act_bounds = tuple(act_bounds or ((-1.0, 1.0),) * n_agents)
+        self.obs_dims = tuple(obs_dims or (2,) * n_agents)
+        assert len(self.act_dims) == len(self.act_bounds) == len(self.obs_dims) == n_agents and min(self.obs_dims) >= 2
+        assert obs_space is None or obs_dims is None, "obs_space and obs_dims are alternatives"
+        self._obs_space = obs_space
         self.max_steps, self.leave_at, self.terminate_at = max_steps, leave_at, terminate_at
+        self.team_reward = team_reward
+        self.reward_type = "team" if team_reward else "individual"
+        self.received_actions = []
         self.render_mode = None
 
     @functools.cache  # noqa: B019 (PettingZoo's idiom)
     def observation_space(self, agent):
-        return self._obs_space
+        if self._obs_space is not None:
+            return self._obs_space
+        return spaces.Box(-10.0, 10.0, (self.obs_dims[self.possible_agents.index(agent)],), np.float32)
 
     @functools.cache  # noqa: B019
     def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (1,), np.float32)
+        i = self.possible_agents.index(agent)
+        low, high = self.act_bounds[i]
+        return spaces.Box(low, high, (self.act_dims[i],), np.float32)
 
     def _obs(self):
-        if isinstance(self._obs_space, spaces.Box):
-            return {a: np.array([self.pos[i], self.t], np.float32) for i, a in enumerate(self.agents)}
+        if self._obs_space is None or isinstance(self._obs_space, spaces.Box):
+            return {
+                a: np.array([self.pos[i], self.t] + [self.pos[i]] * (self.obs_dims[i] - 2), np.float32)
+                for i, a in enumerate(self.agents)
+            }
         return {a: self._obs_space.sample() for a in self.agents}
 
     def reset(self, seed=None, options=None):
@@ -47,10 +81,15 @@ class ToyEnv(ParallelEnv):
         return self._obs(), {a: {} for a in self.agents}
 
     def step(self, actions):
+        self.received_actions.append({a: np.array(action, copy=True) for a, action in actions.items()})
         self.t += 1
         for i, a in enumerate(self.agents):
-            self.pos[i] += 0.1 * float(np.asarray(actions[a]).ravel()[0])
+            low, high = self.act_bounds[i]
+            scaled = (np.asarray(actions[a], dtype=np.float64).ravel() - (low + high) / 2) / ((high - low) / 2)
+            self.pos[i] += 0.1 * float(scaled.mean())
         rewards = {a: -abs(self.pos[i]) for i, a in enumerate(self.agents)}
+        if self.team_reward:
+            rewards = dict.fromkeys(self.agents, -float(np.abs(self.pos).mean()))
         obs = self._obs()
         terminated = self.terminate_at is not None and self.t >= self.terminate_at
         truncs = dict.fromkeys(self.agents, self.t >= self.max_steps)

@@ -16,20 +16,34 @@ class MultiAgentReplayBuffer(ReplayBuffer):
     """
     Replay buffer of joint transitions, arrays shaped ``(buffer_size, n_copies, n_agents, ...)``, so that a
     sample is always one aligned joint transition. ``buffer_size`` counts env-copy steps (one step of one
-    env copy, all agents), as the algorithms count timesteps.
+    env copy, all agents), as the algorithms count timesteps. ``n_envs`` is the VecEnv's number of slots
+    (``n_copies * n_agents``), as everywhere in SB3.
 
     Time-limit truncations are not terminal (``TimeLimit.truncated`` in the infos), as in SB3's
-    ``ReplayBuffer`` with ``handle_timeout_termination=True``.
+    ``ReplayBuffer`` with ``handle_timeout_termination=True``. Samples are drawn from :attr:`rng` (the algorithm
+    sets it to the model's generator).
 
-    :param buffer_size: maximum number of joint transitions
+    :param buffer_size: maximum number of joint transitions (at least 1)
     :param observation_space: the VecEnv's (padded) observation space
     :param action_space: the VecEnv's (padded) action space
     :param layout: the agents' sizes
     :param device: PyTorch device of the sampled tensors
-    :param n_envs: number of env copies
+    :param n_copies: number of env copies
     :param optimize_memory_usage: not supported (must be False)
     :param handle_timeout_termination: bootstrap through time-limit truncations
     """
+
+    #: the stored arrays, each shaped (buffer_size, n_copies, ...)
+    array_names: tuple[str, ...] = (
+        "observations",
+        "next_observations",
+        "actions",
+        "rewards",
+        "dones",
+        "timeouts",
+        "states",
+        "next_states",
+    )
 
     def __init__(
         self,
@@ -38,32 +52,83 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         action_space: spaces.Space,
         layout: AgentLayout,
         device: th.device | str = "auto",
-        n_envs: int = 1,
+        n_copies: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
     ):
         if optimize_memory_usage:
             raise ValueError("MultiAgentReplayBuffer does not support optimize_memory_usage=True.")
-        BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_envs)
-        self.buffer_size = max(buffer_size // n_envs, 1)
+        if n_copies < 1:
+            raise ValueError(f"n_copies must be at least 1, got {n_copies}.")
+        if buffer_size < 1:
+            raise ValueError(f"buffer_size is the number of joint transitions kept: at least 1, got {buffer_size}.")
+        BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_copies * layout.n_agents)
+        self.n_copies = n_copies
+        self.buffer_size = max(buffer_size // n_copies, 1)
         self.layout = layout
         self.optimize_memory_usage = False
         self.handle_timeout_termination = handle_timeout_termination
-        shape = (self.buffer_size, n_envs, layout.n_agents)
+        self.rng = np.random.default_rng()
+        shape = (self.buffer_size, n_copies, layout.n_agents)
         self.observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
         self.next_observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
         self.actions = np.zeros((*shape, layout.max_act_dim), dtype=np.float32)
         self.rewards = np.zeros(shape, dtype=np.float32)
         self.dones = np.zeros(shape, dtype=np.float32)
         self.timeouts = np.zeros(shape, dtype=np.float32)
-        self.states = np.zeros((self.buffer_size, n_envs, layout.state_dim), dtype=np.float32)
-        self.next_states = np.zeros((self.buffer_size, n_envs, layout.state_dim), dtype=np.float32)
+        self.states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
+        self.next_states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the stored arrays."""
-        arrays = (self.observations, self.next_observations, self.actions, self.rewards, self.dones, self.timeouts)
-        return sum(x.nbytes for x in arrays) + self.states.nbytes + self.next_states.nbytes
+        return sum(getattr(self, name).nbytes for name in self.array_names)
+
+    def _stored_steps(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :return: the (buffer position, copy) of every stored step, copy by copy, each copy's oldest first
+        """
+        if self.full:
+            times = np.concatenate([np.arange(self.pos, self.buffer_size), np.arange(self.pos)])
+        else:
+            times = np.arange(self.pos)
+        return np.tile(times, self.n_copies), np.repeat(np.arange(self.n_copies), len(times))
+
+    def set_n_copies(self, n_copies: int) -> int:
+        """
+        Re-lay the stored transitions for ``n_copies`` env copies, with the same total capacity: each old copy's
+        steps, in order, fill the new copies' columns one after the other. Every copy holds the same number of
+        steps, so up to ``n_copies - 1`` of the oldest transitions (and any beyond the new capacity) are dropped.
+
+        :param n_copies: the new number of env copies
+        :return: the number of transitions dropped
+        """
+        if n_copies < 1:
+            raise ValueError(f"n_copies must be at least 1, got {n_copies}.")
+        positions, copies = self._stored_steps()
+        capacity = max(self.buffer_size * self.n_copies // n_copies, 1)
+        kept_per_copy = min(len(positions) // n_copies, capacity)
+        stored, kept = len(positions), kept_per_copy * n_copies
+        positions, copies = positions[stored - kept :], copies[stored - kept :]
+        for name in self.array_names:
+            old = getattr(self, name)
+            # (kept,) in copy-major order -> (n_copies, kept_per_copy) -> time-major columns
+            moved = old[positions, copies].reshape(n_copies, kept_per_copy, *old.shape[2:]).swapaxes(0, 1)
+            new = np.zeros((capacity, n_copies, *old.shape[2:]), dtype=old.dtype)
+            new[:kept_per_copy] = moved
+            setattr(self, name, new)
+        self._on_relayout(copies.reshape(n_copies, kept_per_copy).T)
+        self.buffer_size, self.n_copies = capacity, n_copies
+        self.n_envs = n_copies * self.layout.n_agents
+        self.pos, self.full = kept_per_copy % capacity, kept_per_copy == capacity
+        return stored - kept
+
+    def _on_relayout(self, old_copies: np.ndarray) -> None:
+        """
+        Called by :meth:`set_n_copies` once the arrays are re-laid.
+
+        :param old_copies: (stored steps per new copy, n_copies) the old copy of each stored step
+        """
 
     def add(  # type: ignore[override]
         self,
@@ -88,18 +153,18 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         :param state: (n_copies, state_dim) global state before the step
         :param next_state: (n_copies, state_dim) global state after it (terminal state where an episode ended)
         """
-        n_envs, n_agents = self.n_envs, self.layout.n_agents
+        n_copies, n_agents = self.n_copies, self.layout.n_agents
         pos = self.pos
-        self.observations[pos] = np.asarray(obs).reshape(n_envs, n_agents, -1)
-        self.next_observations[pos] = np.asarray(next_obs).reshape(n_envs, n_agents, -1)
-        self.actions[pos] = np.asarray(action).reshape(n_envs, n_agents, -1)
-        self.rewards[pos] = np.asarray(reward).reshape(n_envs, n_agents)
-        self.dones[pos] = np.asarray(done).reshape(n_envs, n_agents)
+        self.observations[pos] = np.asarray(obs).reshape(n_copies, n_agents, -1)
+        self.next_observations[pos] = np.asarray(next_obs).reshape(n_copies, n_agents, -1)
+        self.actions[pos] = np.asarray(action).reshape(n_copies, n_agents, -1)
+        self.rewards[pos] = np.asarray(reward).reshape(n_copies, n_agents)
+        self.dones[pos] = np.asarray(done).reshape(n_copies, n_agents)
         self.states[pos] = state
         self.next_states[pos] = next_state
         if self.handle_timeout_termination:
             self.timeouts[pos] = np.array([info.get("TimeLimit.truncated", False) for info in infos]).reshape(
-                n_envs, n_agents
+                n_copies, n_agents
             )
         self.pos += 1
         if self.pos == self.buffer_size:
@@ -107,14 +172,35 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             self.pos = 0
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> MultiAgentReplayBufferSamples:  # type: ignore[override]
+        """
+        A minibatch of joint transitions, drawn uniformly (with replacement) from :attr:`rng`.
+
+        :param batch_size: number of transitions (at least 1)
+        :param env: must be None: the multi-agent VecEnv is not normalized (SB3 passes its ``VecNormalize`` here)
+        :return: the samples, agent-major
+        """
+        if env is not None:
+            raise ValueError(
+                f"MultiAgentReplayBuffer.sample got env={type(env).__name__}; observation and reward normalization "
+                "(VecNormalize) is not supported over the multi-agent VecEnv. Pass env=None."
+            )
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be at least 1, got {batch_size}.")
+        if self.size() == 0:
+            raise ValueError("The replay buffer is empty: store transitions before sampling.")
         upper = self.buffer_size if self.full else self.pos
-        batch_inds = np.random.randint(0, upper, size=batch_size)
-        return self._get_samples(batch_inds, env=env)
+        batch_inds = self.rng.integers(0, upper, size=batch_size)
+        return self._get_samples(batch_inds)
 
     def _get_samples(  # type: ignore[override]
         self, batch_inds: np.ndarray, env: VecNormalize | None = None
     ) -> MultiAgentReplayBufferSamples:
-        env_inds = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        """
+        :param batch_inds: buffer positions; each is paired with a random env copy
+        :param env: unused (see :meth:`sample`)
+        :return: the samples
+        """
+        env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
@@ -152,17 +238,22 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
     :param kwargs: see :class:`MultiAgentReplayBuffer`
     """
 
+    array_names = (*MultiAgentReplayBuffer.array_names, "episode_starts")
+
     def __init__(self, *args: Any, seq_len: int = 5, **kwargs: Any):
         if seq_len < 1:
             raise ValueError(f"seq_len must be at least 1, got {seq_len}.")
         super().__init__(*args, **kwargs)
         self.seq_len = seq_len
-        self.episode_starts = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
-        self._next_is_start = np.ones(self.n_envs, dtype=bool)
+        self.episode_starts = np.zeros((self.buffer_size, self.n_copies), dtype=bool)
+        self._next_is_start = np.ones(self.n_copies, dtype=bool)
 
-    @property
-    def nbytes(self) -> int:
-        return super().nbytes + self.episode_starts.nbytes
+    def _on_relayout(self, old_copies: np.ndarray) -> None:
+        # A window never reaches across the start of a new copy's column or a junction of two old copies' steps.
+        if len(old_copies):
+            self.episode_starts[0] = True
+            self.episode_starts[1 : len(old_copies)] |= old_copies[1:] != old_copies[:-1]
+        self._next_is_start = np.ones(old_copies.shape[1], dtype=bool)
 
     def reset_episodes(self) -> None:
         """The env was reset: the next step of every copy starts an episode."""
@@ -181,7 +272,7 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
     ) -> None:
         """Store one step of every env copy (see :meth:`MultiAgentReplayBuffer.add`) and where episodes start."""
         self.episode_starts[self.pos] = self._next_is_start
-        self._next_is_start = np.asarray(done).reshape(self.n_envs, -1).all(axis=1)
+        self._next_is_start = np.asarray(done).reshape(self.n_copies, -1).all(axis=1)
         super().add(obs, next_obs, action, reward, done, infos, state=state, next_state=next_state)
 
     def window_mask(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,20 +1,15 @@
 """The base of the multi-agent off-policy algorithms: SB3's ``OffPolicyAlgorithm`` over a multi-agent VecEnv."""
 
+import warnings
 from copy import deepcopy
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import (
-    BaseCallback,
-    CallbackList,
-    ConvertCallback,
-    EvalCallback,
-    ProgressBarCallback,
-)
-from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
@@ -22,43 +17,20 @@ from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_coll
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
+from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
+from sb3_marl.common.env_util import make_vec_env
 from sb3_marl.common.policies import MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
-from sb3_marl.envs import make_vec_env
 
 SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
 
 
-class EnvStepProgressBarCallback(ProgressBarCallback):
-    """SB3's progress bar, advanced by the env copies stepped (a timestep), not by the VecEnv's agent slots."""
-
-    def _on_step(self) -> bool:
-        self.pbar.update(self.model.n_copies)
-        return True
-
-
-def count_env_episodes(callback: BaseCallback) -> None:
-    """
-    Make every ``EvalCallback`` on a :class:`MultiAgentVecEnv` (in ``callback`` or the lists in it) evaluate
-    ``n_eval_episodes`` episodes of the env. SB3's ``evaluate_policy`` counts an episode per VecEnv slot, i.e.
-    once per agent, so ``n_eval_episodes=10`` with 3 agents ran 4 env episodes, weighted unevenly. Asked for
-    ``n_eval_episodes * n_agents`` it runs exactly ``n_eval_episodes`` episodes of every copy's share, each counted
-    once per agent: means and standard deviations are those of the env episodes. Idempotent across ``learn`` calls.
-
-    :param callback: the callback passed to ``learn``
-    """
-    if isinstance(callback, CallbackList):
-        for child in callback.callbacks:
-            count_env_episodes(child)
-    elif isinstance(callback, EvalCallback) and isinstance(callback.eval_env, MultiAgentVecEnv):
-        env_episodes = callback.__dict__.setdefault("n_eval_env_episodes", callback.n_eval_episodes)
-        callback.n_eval_episodes = env_episodes * callback.eval_env.n_agents
-
-
 class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     """
-    The base of multi-agent off-policy algorithms with deterministic actors (MADDPG and its family).
+    The base of multi-agent off-policy algorithms with deterministic actors (MADDPG and its family): the env,
+    exploration, rollouts into the joint replay buffer, and what is saved. The update is the algorithm's
+    (:class:`~sb3_marl.MATD3` holds the family's; the others are special cases of it).
 
     The env is a PettingZoo ``ParallelEnv`` (or a factory of one, or a SuperSuit vec env of one), seen as a
     :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv` with a slot per (env copy, agent). A timestep is one
@@ -66,8 +38,9 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     :param policy: the policy model to use ("MlpPolicy", ...)
     :param env: the env to learn from: a PettingZoo ``ParallelEnv``, a factory of one, a SuperSuit vec env of one,
-        a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv`, or a name for ``sb3_marl.envs.make_vec_env``
-        (a scenario such as ``"spread-6a"``, or an mpe2 id such as ``"simple_spread_v4"``); None when loading
+        a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv`, or a registered name for
+        :func:`~sb3_marl.common.env_util.make_vec_env` (a scenario such as ``"spread-6a"``, or an mpe2 id such as
+        ``"simple_spread_v4"``); None when loading
     :param learning_rate: actor learning rate, a float or a schedule of the progress remaining (1 to 0)
     :param critic_learning_rate: critic learning rate, a float or a schedule
     :param buffer_size: size of the replay buffer, in joint transitions
@@ -98,10 +71,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     policy: MultiAgentPolicy
     replay_buffer: MultiAgentReplayBuffer
     env: MultiAgentVecEnv
-    #: critic input mode of the algorithm (see :class:`~sb3_marl.common.policies.MultiAgentCritic`)
-    critic_mode: ClassVar[str] = "joint"
-    #: Q-functions per agent
-    n_critics: ClassVar[int] = 1
+    #: the model's own random generator (exploration and replay sampling), seeded by ``seed``
+    np_random: np.random.Generator
 
     def __init__(
         self,
@@ -179,8 +150,9 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         if is_sequence and replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
             raise TypeError(f"Sequence policies need a SequenceReplayBuffer, got {replay_buffer_class.__name__}.")
         self.seq_len = seq_len if seq_len is not None else (5 if is_sequence else None)
+        # The global state of each copy before the next step, (n_copies, state_dim), beside SB3's `_last_obs`.
         self._last_state: np.ndarray | None = None
-        # The rolling windows of sequence policies during training (not saved: rebuilt from the env).
+        # The rolling windows of sequence policies during training (None for MLP policies).
         self._policy_state: tuple[np.ndarray, ...] | None = None
         # Read off the env; a loaded model overwrites it with the saved one and `_setup_model` compares the two.
         self.agent_layout: AgentLayout | None = self.env.layout if self.env is not None else None
@@ -202,17 +174,46 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def set_env(self, env: GymEnv | Any, force_reset: bool = True) -> None:
         """
-        Set a new env of the same agents and spaces (checked), with the same number of copies.
+        Set a new env of the same agents and spaces (checked). Unlike SB3's, the number of env copies may differ:
+        the replay buffer is re-laid for the new copies (:meth:`MultiAgentReplayBuffer.set_n_copies`, which keeps
+        every stored transition but at most ``n_copies - 1`` of the oldest) and the env is reset.
 
         :param env: the env (any form the constructor accepts)
-        :param force_reset: reset the env before training
+        :param force_reset: reset the env before training (always, when the number of copies changes)
         """
         venv = self._wrap_env(env, self.verbose)
         assert isinstance(venv, MultiAgentVecEnv)
         self._check_env(venv)
+        if venv.n_copies != self.n_copies:
+            if self.replay_buffer is not None:
+                dropped = self.replay_buffer.set_n_copies(venv.n_copies)
+                if dropped:
+                    warnings.warn(
+                        f"Re-laying the replay buffer for {venv.n_copies} env copies dropped its {dropped} oldest "
+                        "transitions (every copy holds the same number of steps).",
+                        stacklevel=2,
+                    )
+            if isinstance(self.action_noise, VectorizedActionNoise):
+                self.action_noise = VectorizedActionNoise(self.action_noise.base_noise, venv.num_envs)
+            # SB3's set_env requires the same number of slots; the last observations belong to the old copies.
+            self.n_envs, force_reset = venv.num_envs, True
         super().set_env(venv, force_reset=force_reset)
         if force_reset:
             self._last_state = None
+            self._policy_state = None
+
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """
+        Seed SB3's generators (python, numpy, torch, the env copies) and the model's own generator, from which the
+        exploration and the replay sampling draw (so a run's randomness does not depend on what else the process
+        draws from numpy's global generator).
+
+        :param seed: the seed (None: the model's generator is seeded from the OS, the others are left alone)
+        """
+        super().set_random_seed(seed)
+        self.np_random = np.random.default_rng(seed)
+        if self.replay_buffer is not None:
+            self.replay_buffer.rng = self.np_random
 
     # --- model -----------------------------------------------------------------------------------------
     def _setup_model(self) -> None:
@@ -232,24 +233,33 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 self.action_space,
                 layout=self.agent_layout,
                 device=self.device,
-                n_envs=self.n_copies,
+                n_copies=self.n_copies,
                 **sequence_kwargs,
                 **self.replay_buffer_kwargs,
+            )
+        self.replay_buffer.rng = self.np_random
+        reserved = sorted({"layout", "critic_lr_schedule", *self._policy_arguments()} & set(self.policy_kwargs))
+        if reserved:
+            raise ValueError(
+                f"policy_kwargs {reserved} are set by the algorithm: pass them as the algorithm's own arguments."
             )
         self.policy = self.policy_class(
             self.observation_space,
             self.action_space,
             self.lr_schedule,
             layout=self.agent_layout,
-            critic_mode=self.critic_mode,
             critic_lr_schedule=self.critic_lr_schedule,
-            n_critics=self.n_critics,
+            **self._policy_arguments(),
             **sequence_kwargs,
             **self.policy_kwargs,
         )
         self.policy = self.policy.to(self.device)
         self._convert_train_freq()
         self._create_aliases()
+
+    def _policy_arguments(self) -> dict[str, Any]:
+        """The policy's constructor arguments that the algorithm decides (e.g. the critics' input)."""
+        return {}
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -261,8 +271,20 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         return ["policy", "actor.optimizer", "critic.optimizer"], []
 
     def _excluded_save_params(self) -> list[str]:
+        # `_last_state` and `_policy_state` are saved, as SB3 saves `_last_obs`: `load(..., force_reset=False)`
+        # continues from the saved step with all three. The generator is reseeded from `seed` at load.
         aliases = ["actor", "critic", "actor_target", "critic_target"]
-        return [*super()._excluded_save_params(), *aliases, "_last_state", "_policy_state"]
+        return [*super()._excluded_save_params(), *aliases, "np_random"]
+
+    def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
+        """
+        SB3's ``load_replay_buffer``; the loaded buffer samples with the model's generator.
+
+        :param path: the buffer's file
+        :param truncate_last_traj: unused (for HER buffers in SB3)
+        """
+        super().load_replay_buffer(path, truncate_last_traj)
+        self.replay_buffer.rng = self.np_random
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Actor and critic follow their own schedules (``learning_rate`` and ``critic_learning_rate``)."""
@@ -274,10 +296,15 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         update_learning_rate(self.critic.optimizer, critic_lr)
 
     @property
+    def n_slots(self) -> int:
+        """Number of VecEnv slots, one per (env copy, agent): SB3's ``n_envs``."""
+        return self.n_envs
+
+    @property
     def n_copies(self) -> int:
         """Number of env copies (the VecEnv has a slot per copy and agent)."""
         assert self.agent_layout is not None
-        return self.n_envs // self.agent_layout.n_agents
+        return self.n_slots // self.agent_layout.n_agents
 
     # --- acting ----------------------------------------------------------------------------------------
     def predict(  # type: ignore[override]
@@ -294,7 +321,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             dict as a PettingZoo ``ParallelEnv`` returns it
         :param state: the policy state (sequence policies), None for MLP policies
         :param episode_start: where an episode starts (resets the state of sequence policies)
-        :param deterministic: unused: the policies are deterministic
+        :param deterministic: unused: the policies are deterministic, and exploration is applied in training
+            only (as SB3's TD3 and DDPG do)
         :return: the actions (per slot, or a dict for a dict) and the next state
         """
         return self.policy.predict(observation, state, episode_start, deterministic)
@@ -308,32 +336,36 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         """
         Exploration as in the paper's code base: uniformly random actions before ``learning_starts``; then per
         agent, with probability ``epsilon`` a uniformly random action, else the policy's action plus Gaussian
-        noise (``noise_rate``) and the optional SB3 ``action_noise``, clipped.
+        noise (``noise_rate``) and the optional SB3 ``action_noise``, clipped. Draws from the model's generator.
 
+        :param learning_starts: env steps of uniformly random actions
+        :param action_noise: SB3's action noise, if any
+        :param n_envs: the VecEnv's slots (SB3's name)
         :return: actions for ``env.step`` (per slot, env units) and scaled actions for the buffer
             (n_copies, n_agents, act_dim)
         """
         lay = self.agent_layout
         assert lay is not None and self._last_obs is not None
         shape = (self.n_copies, lay.n_agents, lay.max_act_dim)
+        rng = self.np_random
         if self.num_timesteps < learning_starts:
             # Sequence policies keep their windows rolling through the random warm-up.
             obs = np.asarray(self._last_obs).reshape(self.n_copies, lay.n_agents, -1)
             self._policy_state = self.policy.advance_state(obs, self._policy_state, self._last_episode_starts)
-            scaled = np.random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+            scaled = rng.uniform(-1.0, 1.0, size=shape).astype(np.float32)
         else:
             scaled, self._policy_state = self.policy.scaled_actions(
                 self._last_obs, self._policy_state, self._last_episode_starts
             )
             if self.noise_rate > 0:
-                scaled = scaled + self.noise_rate * np.random.randn(*shape).astype(np.float32)
+                scaled = scaled + self.noise_rate * rng.standard_normal(shape, dtype=np.float32)
             if action_noise is not None:
                 scaled = scaled + np.asarray(action_noise(), dtype=np.float32).reshape(shape)
             scaled = np.clip(scaled, -1.0, 1.0)
             if self.epsilon > 0:
-                explore = np.random.rand(*shape[:2]) < self.epsilon
+                explore = rng.random(shape[:2]) < self.epsilon
                 if explore.any():
-                    scaled[explore] = np.random.uniform(-1.0, 1.0, size=(int(explore.sum()), shape[2]))
+                    scaled[explore] = rng.uniform(-1.0, 1.0, size=(int(explore.sum()), shape[2]))
         scaled *= self.policy.action_mask
         actions = self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim)
         return actions.astype(np.float32), scaled
@@ -341,14 +373,14 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     # --- rollouts --------------------------------------------------------------------------------------
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         """
-        SB3's callback set-up, with a progress bar that counts env steps (SB3's counts VecEnv slots) and
-        ``EvalCallback``s that count env episodes (:func:`count_env_episodes`).
+        SB3's callback set-up, with a progress bar that counts env steps (SB3's counts VecEnv slots); SB3's plain
+        ``EvalCallback`` on a multi-agent VecEnv is refused (:func:`~sb3_marl.common.callbacks.check_eval_callbacks`).
         """
         if isinstance(callback, list):
             callback = CallbackList(callback)
         if not isinstance(callback, BaseCallback):
             callback = ConvertCallback(callback)
-        count_env_episodes(callback)
+        check_eval_callbacks(callback)
         if progress_bar:
             callback = CallbackList([callback, EnvStepProgressBarCallback()])
         callback.init_callback(self)

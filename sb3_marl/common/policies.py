@@ -13,7 +13,8 @@ from torch import nn
 from sb3_marl.common.torch_layers import AgentCriticInput, AgentMlp
 from sb3_marl.common.vec_env import AgentLayout
 
-CRITIC_MODES = ("joint", "own", "local")
+#: what a critic reads (see :class:`MultiAgentCritic`)
+CRITIC_INPUTS = ("joint", "own", "local")
 
 
 class MultiAgentActor(nn.Module):
@@ -37,14 +38,14 @@ class MultiAgentActor(nn.Module):
 
 class MultiAgentCritic(nn.Module):
     """
-    ``n_critics`` Q-functions per agent, all in one call. The critic input is a mode:
+    ``n_critics`` Q-functions per agent, all in one call. What they read is ``critic_input``:
 
     - ``"joint"``: Q_a(s, u_1..u_n) (MADDPG)
     - ``"own"``: Q_a(s, u_a) (MADDPG-L)
     - ``"local"``: Q_a(o_a, u_a) (IDDPG)
 
     :param layout: the agents' sizes
-    :param mode: the critic input mode
+    :param critic_input: ``"joint"``, ``"own"`` or ``"local"``
     :param net_arch: hidden layer sizes
     :param activation_fn: activation function
     :param n_critics: Q-functions per agent (2 for twin critics)
@@ -53,26 +54,28 @@ class MultiAgentCritic(nn.Module):
     def __init__(
         self,
         layout: AgentLayout,
-        mode: str,
+        critic_input: str,
         net_arch: list[int],
         activation_fn: type[nn.Module],
         n_critics: int = 1,
     ):
         super().__init__()
-        if mode not in CRITIC_MODES:
-            raise ValueError(f"Unknown critic mode {mode!r}; expected one of {CRITIC_MODES}.")
-        self.mode, self.n_critics = mode, n_critics
+        if critic_input not in CRITIC_INPUTS:
+            raise ValueError(f"Unknown critic_input {critic_input!r}; expected one of {CRITIC_INPUTS}.")
+        if n_critics < 1:
+            raise ValueError(f"n_critics must be at least 1, got {n_critics}.")
+        self.critic_input, self.n_critics = critic_input, n_critics
         n, a, s, o = layout.n_agents, layout.max_act_dim, layout.state_dim, layout.max_obs_dim
         self.n_agents, self.act_dim, self.state_dim = n, a, s
         groups = n_critics * n
-        shared_dim, own_dim = {"joint": (s + n * a, 0), "own": (s, a), "local": (0, o + a)}[mode]
+        shared_dim, own_dim = {"joint": (s + n * a, 0), "own": (s, a), "local": (0, o + a)}[critic_input]
         first_out = net_arch[0] if net_arch else 1
         self.input_layer = AgentCriticInput(groups, shared_dim, own_dim, first_out)
         self.body = AgentMlp(groups, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
         self.activation = activation_fn()
 
     def _own_action_weight(self) -> th.Tensor:
-        """(groups, act_dim, out): the rows of the joint-mode input weight that read each critic's own action."""
+        """(groups, act_dim, out): the rows of the joint input's weight that read each critic's own action."""
         weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, groups, out)
         n, out = self.n_agents, weight.shape[-1]
         # Rows of agent a's action, columns of a's critics: a diagonal over the two agent axes (a view).
@@ -99,7 +102,7 @@ class MultiAgentCritic(nn.Module):
         :return: (n_critics, n_agents, batch)
         """
         batch = state.shape[0]
-        if self.mode == "joint":
+        if self.critic_input == "joint":
             joint = th.cat([state, actions.transpose(0, 1).reshape(batch, -1)], dim=1)
             hidden = self.input_layer(joint, None)
             if policy_actions is not None:
@@ -107,7 +110,7 @@ class MultiAgentCritic(nn.Module):
                 hidden = th.baddbmm(hidden, self._per_critic(policy_actions - actions), self._own_action_weight())
         else:
             own_actions = actions if policy_actions is None else policy_actions
-            if self.mode == "own":
+            if self.critic_input == "own":
                 hidden = self.input_layer(state, self._per_critic(own_actions))
             else:
                 hidden = self.input_layer(None, self._per_critic(th.cat([obs, own_actions], dim=2)))
@@ -120,17 +123,23 @@ class MultiAgentPolicy(BasePolicy):
     """
     The actors and critics (and their targets) of all agents, as TD3's policy holds them for one agent.
 
+    Subclasses build other actors or critics by overriding :meth:`_make_actor` / :meth:`_make_critic`, which read
+    their own settings from ``actor_kwargs`` / ``critic_kwargs`` (set by this constructor before it builds them).
+
     :param observation_space: the VecEnv's (padded) observation space
     :param action_space: the VecEnv's (padded) action space
     :param lr_schedule: actor learning rate schedule
     :param layout: the agents' sizes and action bounds
-    :param critic_mode: ``"joint"``, ``"own"`` or ``"local"`` (see :class:`MultiAgentCritic`)
+    :param critic_input: ``"joint"``, ``"own"`` or ``"local"`` (see :class:`MultiAgentCritic`)
     :param critic_lr_schedule: critic learning rate schedule (defaults to ``lr_schedule``)
     :param net_arch: hidden layers, a list for both or ``dict(pi=[...], qf=[...])``
     :param activation_fn: activation function
     :param n_critics: Q-functions per agent
     :param optimizer_class: optimizer class, shared by actors and critics
     :param optimizer_kwargs: extra optimizer arguments (Adam defaults to ``fused=True``)
+    :param normalize_images: unused (observations are flat vectors); kept for SB3's policy API
+    :param actor_kwargs: settings of the actor that a subclass builds (e.g. the sequence actors' ``seq_len``)
+    :param critic_kwargs: settings of the critic that a subclass builds (e.g. FACMAC's mixer)
     """
 
     actor: MultiAgentActor
@@ -144,13 +153,16 @@ class MultiAgentPolicy(BasePolicy):
         action_space: spaces.Box,
         lr_schedule: Schedule,
         layout: AgentLayout,
-        critic_mode: str = "joint",
+        critic_input: str = "joint",
         critic_lr_schedule: Schedule | None = None,
         net_arch: list[int] | dict[str, list[int]] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         n_critics: int = 1,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = False,
+        actor_kwargs: dict[str, Any] | None = None,
+        critic_kwargs: dict[str, Any] | None = None,
     ):
         super().__init__(
             observation_space,
@@ -158,8 +170,10 @@ class MultiAgentPolicy(BasePolicy):
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
             squash_output=True,
-            normalize_images=False,
+            normalize_images=normalize_images,
         )
+        if critic_input not in CRITIC_INPUTS:
+            raise ValueError(f"Unknown critic_input {critic_input!r}; expected one of {CRITIC_INPUTS}.")
         if net_arch is None:
             net_arch = [64, 64]
         if isinstance(net_arch, dict):
@@ -168,9 +182,11 @@ class MultiAgentPolicy(BasePolicy):
             actor_arch, critic_arch = list(net_arch), list(net_arch)
         self.net_arch = net_arch
         self.layout = layout
-        self.critic_mode = critic_mode
+        self.critic_input = critic_input
         self.activation_fn = activation_fn
         self.n_critics = n_critics
+        self.actor_kwargs = dict(actor_kwargs or {})
+        self.critic_kwargs = dict(critic_kwargs or {})
         low, high = layout.padded_bounds()
         self.register_buffer("action_low", th.as_tensor(low), persistent=False)
         self.register_buffer("action_high", th.as_tensor(high), persistent=False)
@@ -193,19 +209,22 @@ class MultiAgentPolicy(BasePolicy):
         self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
 
     def _make_actor(self, net_arch: list[int]) -> nn.Module:
-        """The actors (sequence policies build sequence actors)."""
+        """The actors (sequence policies build sequence actors from ``actor_kwargs``)."""
         return MultiAgentActor(self.layout, net_arch, self.activation_fn)
 
     def _make_critic(self, net_arch: list[int]) -> nn.Module:
-        """The critics (subclasses build others, e.g. FACMAC's mixed utilities)."""
-        return MultiAgentCritic(self.layout, self.critic_mode, net_arch, self.activation_fn, self.n_critics)
+        """The critics (subclasses build others from ``critic_kwargs``, e.g. FACMAC's mixed utilities)."""
+        return MultiAgentCritic(self.layout, self.critic_input, net_arch, self.activation_fn, self.n_critics)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
             {
+                # Dummy schedules, as SB3's policies save them: a policy loaded alone is not trained further.
+                "lr_schedule": self._dummy_schedule,
+                "critic_lr_schedule": self._dummy_schedule,
                 "layout": self.layout,
-                "critic_mode": self.critic_mode,
+                "critic_input": self.critic_input,
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,
                 "n_critics": self.n_critics,

@@ -49,7 +49,14 @@ class SequenceActor(nn.Module):
         self.head = AgentMlp(n, self.extractor.features_dim, layout.max_act_dim, net_arch, activation_fn, True)
         self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
 
-    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    def forward(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
+        """
+        :param windows: (n_agents, batch, seq_len, obs_dim)
+        :param mask: (batch, seq_len), True on real steps; None: every step is real
+        :return: (n_agents, batch, act_dim)
+        """
+        if mask is None:
+            mask = th.ones(windows.shape[1], windows.shape[2], dtype=th.bool, device=windows.device)
         return self.head(self.extractor(windows, mask)) * self.action_mask
 
 
@@ -80,30 +87,51 @@ class SequencePolicy(MultiAgentPolicy):
         n_layers: int = 1,
         **kwargs: Any,
     ):
-        if seq_len < 1:
-            raise ValueError(f"seq_len must be at least 1, got {seq_len}.")
-        # Set before the base class builds the actors with them.
-        self.seq_len = seq_len
-        self.extractor_kwargs = {
+        if isinstance(seq_len, bool) or not isinstance(seq_len, int) or seq_len < 1:
+            raise ValueError(f"seq_len is the window length: an integer >= 1, got {seq_len!r}.")
+        sequence_kwargs = {
+            "seq_len": seq_len,
             "hidden_size": hidden_size,
             "n_heads": n_heads,
             "ff_dim": ff_dim,
             "dropout": dropout,
             "n_layers": n_layers,
         }
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, actor_kwargs=sequence_kwargs, **kwargs)
+
+    @property
+    def seq_len(self) -> int:
+        """The window length."""
+        return self.actor_kwargs["seq_len"]
 
     @property
     def mode_dependent(self) -> bool:
-        return self.kind != "lstm" and self.extractor_kwargs["dropout"] > 0
+        return self.kind != "lstm" and self.actor_kwargs["dropout"] > 0
 
     def _make_actor(self, net_arch: list[int]) -> nn.Module:
-        return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **self.extractor_kwargs)
+        extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
+        return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **extractor_kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update({"seq_len": self.seq_len, **self.extractor_kwargs})
+        data.update(self.actor_kwargs)
         return data
+
+    def _predict(self, observation: th.Tensor, deterministic: bool = True) -> th.Tensor:
+        """
+        :param observation: windows (n_agents, batch, seq_len, obs_dim), every step real; or the current
+            observations (n_agents, batch, obs_dim) alone, read as the first step of an episode (the window holds
+            nothing else)
+        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim)
+        """
+        if observation.dim() == 3:
+            n_agents, batch, obs_dim = observation.shape
+            windows = observation.new_zeros(n_agents, batch, self.seq_len, obs_dim)
+            windows[:, :, -1] = observation
+            mask = th.zeros(batch, self.seq_len, dtype=th.bool, device=observation.device)
+            mask[:, -1] = True
+            return self.actor(windows, mask)
+        return self.actor(observation)
 
     def advance_state(
         self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None, episode_start: np.ndarray | None
@@ -166,9 +194,3 @@ class TransformerPolicy(SequencePolicy):
 
     kind = "transformer"
 
-
-SEQUENCE_POLICIES: dict[str, type[SequencePolicy]] = {
-    "LstmPolicy": LstmPolicy,
-    "AttentionPolicy": AttentionPolicy,
-    "TransformerPolicy": TransformerPolicy,
-}

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
-from stable_baselines3.common.monitor import Monitor, ResultsWriter
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
@@ -144,7 +144,9 @@ class MultiAgentVecEnv(VecEnv):
     terminated. At the end of an episode every slot of the copy gets the Monitor-style
     ``infos[slot]["episode"] = {"r": team return, "l": length, "t": seconds, "agent_returns": {...}}``
     (the team return is the sum over agents; ``t`` counts from the VecEnv's creation, as a ``Monitor``'s
-    does), so SB3's ``evaluate_policy`` and ``EvalCallback`` read it as they read a ``Monitor``'s.
+    does), so the algorithms' episode statistics read it as they read a ``Monitor``'s. Evaluate with
+    :func:`sb3_marl.evaluate_policy` and :class:`~sb3_marl.common.callbacks.MultiAgentEvalCallback` (SB3's count
+    an episode per slot).
 
     :param env_fns: one factory per copy, each returning a PettingZoo ``ParallelEnv``
     :param monitor_file: if given, every finished episode (of any copy) is written to this CSV in SB3's
@@ -302,7 +304,17 @@ class MultiAgentVecEnv(VecEnv):
         return [env.render() for env in self.envs]
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
-        """Render the first copy (PettingZoo envs fix their render mode at construction)."""
+        """
+        Render the first copy.
+
+        :param mode: None, or the env's own ``render_mode`` (PettingZoo envs fix it at construction)
+        :return: the frame for ``"rgb_array"``, else None
+        """
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(
+                f"render(mode={mode!r}): PettingZoo envs fix their render mode at construction, and this one's is "
+                f"{self.render_mode!r}. Build the env with render_mode={mode!r} instead."
+            )
         return self.envs[0].render()
 
     def _copies(self, indices: VecEnvIndices) -> list[int]:
@@ -319,8 +331,25 @@ class MultiAgentVecEnv(VecEnv):
         return [getattr(self.envs[c], method_name)(*method_args, **method_kwargs) for c in self._copies(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        # The adapter writes the Monitor's episode infos itself; PettingZoo envs have no gymnasium wrappers.
-        return [wrapper_class is Monitor] * len(self._get_indices(indices))
+        """
+        Whether each slot's env copy is wrapped by ``wrapper_class`` (a PettingZoo wrapper: the copies are
+        PettingZoo envs, so a gymnasium wrapper such as SB3's ``Monitor`` is never there; the VecEnv writes the
+        Monitor's episode infos itself, see :class:`MultiAgentVecEnv`).
+
+        :param wrapper_class: the wrapper class
+        :param indices: the slots (None: all)
+        :return: one answer per slot
+        """
+        return [_is_wrapped(self.envs[c], wrapper_class) for c in self._copies(indices)]
+
+
+def _is_wrapped(env: Any, wrapper_class: type) -> bool:
+    """Whether ``wrapper_class`` is among the wrappers of ``env`` (PettingZoo's wrappers keep the inner env in ``env``)."""
+    while env is not None:
+        if isinstance(env, wrapper_class):
+            return True
+        env = getattr(env, "env", None)
+    return False
 
 
 def _padded_obs_space(env: ParallelEnv, layout: AgentLayout) -> spaces.Box:
@@ -397,7 +426,8 @@ def to_multiagent_vec_env(
         (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), n, base_class="stable_baselines3")``),
         or a :class:`MultiAgentVecEnv` (returned as is)
     :param n_envs: number of env copies, for a ParallelEnv or a factory
-    :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset
+    :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
+        one env object each draw a seed from the OS (copied, they would share the original's random stream)
     :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
         with a ready :class:`MultiAgentVecEnv`
     :return: the vec env
@@ -426,6 +456,9 @@ def to_multiagent_vec_env(
         env = _check_parallel_env(env)
         copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
         venv = MultiAgentVecEnv([lambda e=e: e for e in copies], monitor_file)
+        if seed is None and n_envs > 1:
+            # The copies carry the original's random generator state: give each its own stream.
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
     if seed is not None:
         venv.seed(seed)
     return venv

@@ -4,8 +4,9 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
@@ -17,19 +18,23 @@ from sb3_marl.facmac.policies import (
     FACMACTransformerPolicy,
     MlpPolicy,
 )
-from sb3_marl.maddpg.maddpg import MADDPG
+from sb3_marl.matd3.matd3 import MATD3
 
 SelfFACMAC = TypeVar("SelfFACMAC", bound="FACMAC")
+
+#: how FACMAC builds the team reward: None (the env's reward must be shared), or from the agents' own rewards
+TEAM_REWARDS = (None, "sum", "mean")
 
 
 def _individual_reward_error(what: str) -> ValueError:
     return ValueError(
         f"FACMAC learns one Q_tot from a reward shared by the team, but {what}. Use an env with a team reward "
-        "(for mpe2 spread: `local_ratio=0`), or an algorithm with per-agent critics (MADDPG, MADDPG_L, IDDPG)."
+        "(for mpe2 spread: `local_ratio=0`), build the team reward from the agents' rewards with "
+        "`team_reward=\"sum\"` or `\"mean\"`, or use an algorithm with per-agent critics (MADDPG, MADDPG_L, IDDPG)."
     )
 
 
-class FACMAC(MADDPG):
+class FACMAC(MATD3):
     """
     FACMAC: per-agent utilities Q_a(o_a, u_a), all agents in one call, mixed into Q_tot = g_psi(s, Q_1..Q_n) by a
     network whose weights come from hypernetworks on the global state (non-monotonic by default; see
@@ -37,9 +42,16 @@ class FACMAC(MADDPG):
     target policies and the target mixer (eq. 7-8); the policy gradient is centralised: every agent's action comes
     from its current policy (eq. 9).
 
-    The env's reward must be shared by the team: an env that declares individual rewards
+    The env's reward must be shared by the team: by default an env that declares individual rewards
     (``env.unwrapped.reward_type == "individual"``, e.g. simple tunnel) or whose agents receive different rewards
-    at some step is refused with a ``ValueError``. The parameters are those of :class:`~sb3_marl.MADDPG`.
+    at some step is refused with a ``ValueError``. With ``team_reward="sum"`` or ``"mean"`` the team reward is
+    built from the agents' own rewards at every step (stored for every agent), and any env is accepted.
+
+    The parameters are :class:`~sb3_marl.MATD3`'s, less the ones FACMAC fixes (the utilities read
+    ``critic_input="local"``, one per agent, ``policy_delay=1``, no target policy smoothing), plus:
+
+    :param team_reward: None (the env's reward is the team's, checked), ``"sum"`` or ``"mean"`` of the agents'
+        rewards
     """
 
     policy: FACMACPolicy
@@ -49,10 +61,75 @@ class FACMAC(MADDPG):
         "AttentionPolicy": FACMACAttentionPolicy,
         "TransformerPolicy": FACMACTransformerPolicy,
     }
-    critic_mode: ClassVar[str] = "local"
+
+    def __init__(
+        self,
+        policy: str | type[BasePolicy],
+        env: GymEnv | Any,
+        learning_rate: float | Schedule = 1e-3,
+        critic_learning_rate: float | Schedule = 1e-2,
+        buffer_size: int = 500_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.01,
+        gamma: float = 0.95,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        epsilon: float = 0.1,
+        noise_rate: float = 0.1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: th.device | str = "auto",
+        seed: int | None = None,
+        seq_len: int | None = None,
+        team_reward: str | None = None,
+        _init_setup_model: bool = True,
+    ):
+        if team_reward not in TEAM_REWARDS:
+            raise ValueError(f"team_reward must be one of {TEAM_REWARDS}, got {team_reward!r}.")
+        # Set before the base constructor: `_check_env` (called by it) reads it.
+        self.team_reward = team_reward
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            critic_learning_rate=critic_learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            epsilon=epsilon,
+            noise_rate=noise_rate,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            critic_input="local",
+            n_critics=1,
+            policy_delay=1,
+            target_policy_noise=0.0,
+            target_noise_clip=0.0,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            seq_len=seq_len,
+            _init_setup_model=_init_setup_model,
+        )
 
     def _check_env(self, env: MultiAgentVecEnv) -> None:
         super()._check_env(env)
+        if self.team_reward is not None:
+            return
         for copy in env.envs:
             if getattr(getattr(copy, "unwrapped", copy), "reward_type", "team") == "individual":
                 raise _individual_reward_error(f"the env {type(copy.unwrapped).__name__} gives each agent its own reward")
@@ -67,13 +144,17 @@ class FACMAC(MADDPG):
         infos: list[dict[str, Any]],
     ) -> None:
         per_copy = np.asarray(reward).reshape(self.env.n_copies, self.env.n_agents)
-        spread = np.ptp(per_copy, axis=1)
-        if (spread > 1e-6 * np.maximum(1.0, np.abs(per_copy).max(axis=1))).any():
-            raise _individual_reward_error(f"the agents received different rewards at one step: {per_copy.tolist()}")
+        if self.team_reward is not None:
+            team = per_copy.sum(axis=1) if self.team_reward == "sum" else per_copy.mean(axis=1)
+            reward = np.repeat(team, self.env.n_agents).astype(np.float32)
+        else:
+            spread = np.ptp(per_copy, axis=1)
+            if (spread > 1e-6 * np.maximum(1.0, np.abs(per_copy).max(axis=1))).any():
+                raise _individual_reward_error(f"the agents received different rewards at one step: {per_copy.tolist()}")
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
-        team_reward = data.rewards[0]  # all agents share it (checked when stored)
+        team_reward = data.rewards[0]  # every agent's entry holds the team reward (checked or built when stored)
         team_done = data.dones.amax(dim=0)
         with th.no_grad():
             next_actions = self._target_actions(data.next_actor_inputs)
@@ -96,4 +177,11 @@ class FACMAC(MADDPG):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfFACMAC:
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -113,16 +113,25 @@ class FACMACPolicy(MultiAgentPolicy):
         hypernet_dim: int = 64,
         **kwargs: Any,
     ):
-        # Set before the base class builds the critic with them.
-        self.mixer, self.mixing_embed_dim, self.hypernet_dim = mixer, mixing_embed_dim, hypernet_dim
-        super().__init__(*args, **kwargs)
+        mixer_kwargs = {"mixer": mixer, "mixing_embed_dim": mixing_embed_dim, "hypernet_dim": hypernet_dim}
+        super().__init__(*args, critic_kwargs=mixer_kwargs, **kwargs)
+        if self.critic_input != "local" or self.n_critics != 1:
+            raise ValueError(
+                f"FACMAC's utilities read each agent's own observation and action, one per agent (critic_input "
+                f"'local', n_critics 1); got critic_input={self.critic_input!r}, n_critics={self.n_critics}."
+            )
+
+    @property
+    def mixer(self) -> str:
+        """The mixer's kind (see :class:`MixingNetwork`)."""
+        return self.critic_kwargs["mixer"]
 
     def _make_critic(self, net_arch: list[int]) -> nn.Module:
-        return FactoredCritic(self.layout, net_arch, self.activation_fn, self.mixer, self.mixing_embed_dim, self.hypernet_dim)
+        return FactoredCritic(self.layout, net_arch, self.activation_fn, **self.critic_kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update({"mixer": self.mixer, "mixing_embed_dim": self.mixing_embed_dim, "hypernet_dim": self.hypernet_dim})
+        data.update(self.critic_kwargs)
         return data
 
 

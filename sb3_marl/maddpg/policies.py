@@ -1,8 +1,5 @@
-"""MADDPG's policy aliases: every agent's actor and critics in one agent-batched policy."""
+"""MADDPG's policy aliases: MATD3's (as SB3's DDPG takes TD3's)."""
 
-from sb3_marl.common.policies import MultiAgentPolicy
-from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
-
-MlpPolicy = MultiAgentPolicy
+from sb3_marl.matd3.policies import AttentionPolicy, LstmPolicy, MlpPolicy, TransformerPolicy
 
 __all__ = ["AttentionPolicy", "LstmPolicy", "MlpPolicy", "TransformerPolicy"]

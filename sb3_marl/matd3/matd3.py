@@ -1,59 +1,216 @@
-"""MATD3: MADDPG with TD3's twin critics, target policy smoothing and delayed actor updates."""
+"""MATD3: the family's general algorithm. MADDPG, MADDPG-L, IDDPG and FACMAC are special cases of it."""
 
 from typing import Any, ClassVar, TypeVar
 
-from stable_baselines3.common.type_aliases import MaybeCallback
+import torch as th
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
-from sb3_marl.common.policies import CRITIC_MODES
-from sb3_marl.maddpg.maddpg import MADDPG
+from sb3_marl.common.buffers import MultiAgentReplayBuffer
+from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
+from sb3_marl.common.policies import CRITIC_INPUTS
+from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
+from sb3_marl.common.utils import soft_update
+from sb3_marl.matd3.policies import AttentionPolicy, LstmPolicy, MlpPolicy, TransformerPolicy
 
 SelfMATD3 = TypeVar("SelfMATD3", bound="MATD3")
 
 
-class MATD3(MADDPG):
+class MATD3(MultiAgentOffPolicyAlgorithm):
     """
-    Multi-agent TD3 (Ackermann et al., 2019), as SB3's TD3 extends DDPG: two critics per agent with the minimum of
-    their targets in the TD target, clipped Gaussian noise on the target policies' actions, and the actors (and
-    all target networks) updated once every ``policy_delay`` critic updates.
+    Multi-agent TD3 (Ackermann et al., 2019): ``n_critics`` critics per agent with the minimum of their targets in
+    the TD target, clipped Gaussian noise on the target policies' actions, and the actors (and all target networks)
+    updated once every ``policy_delay`` critic updates. In agent a's actor update only a's action comes from its
+    current policy, the others' come from the buffer, judged by a's first critic. All agents' networks are updated
+    in one batched call.
 
-    The critic input is an argument: ``"joint"`` (MADDPG's Q_a(s, u_1..u_n), the default), ``"own"``
-    (MADDPG-L's Q_a(s, u_a)) or ``"local"`` (IDDPG's Q_a(o_a, u_a)).
+    This is the family's general algorithm, as SB3's TD3 is DDPG's: MADDPG is MATD3 with one critic, no target
+    smoothing and no delay; MADDPG-L and IDDPG change the critic input as well; FACMAC changes the losses.
 
-    :param policy: the policy model to use ("MlpPolicy", ...)
-    :param env: the env to learn from (see :class:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm`)
-    :param critic_mode: the critic input, ``"joint"``, ``"own"`` or ``"local"``
+    :param policy: the policy model to use ("MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy")
+    :param env: the env to learn from: a PettingZoo ``ParallelEnv``, a factory of one, a SuperSuit vec env of one,
+        a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv`, or a registered name (``"spread-6a"``,
+        ``"simple_spread_v4"``, ...); None when loading
+    :param learning_rate: actor learning rate, a float or a schedule of the progress remaining (1 to 0)
+    :param critic_learning_rate: critic learning rate, a float or a schedule
+    :param buffer_size: size of the replay buffer, in joint transitions
+    :param learning_starts: how many env steps of uniformly random actions to collect before learning starts
+    :param batch_size: minibatch size of each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1)
+    :param gamma: the discount factor
+    :param train_freq: update the model every ``train_freq`` steps (of all env copies), or ``(n, "episode")``
+    :param gradient_steps: gradient steps after each rollout (-1: as many as env steps collected)
+    :param epsilon: probability that an agent takes a uniformly random action instead of its policy's (per agent
+        and step, after ``learning_starts``)
+    :param noise_rate: standard deviation of the Gaussian noise added to the policy's actions, in units of half
+        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high])
+    :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot)
+    :param replay_buffer_class: replay buffer class (a :class:`~sb3_marl.common.buffers.MultiAgentReplayBuffer`
+        subclass)
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer
+    :param critic_input: what each agent's critics read: ``"joint"`` (MADDPG's Q_a(s, u_1..u_n)), ``"own"``
+        (MADDPG-L's Q_a(s, u_a)) or ``"local"`` (IDDPG's Q_a(o_a, u_a))
+    :param n_critics: Q-functions per agent (the TD target takes their minimum)
     :param policy_delay: critic updates per actor (and target) update
     :param target_policy_noise: standard deviation of the target smoothing noise, in the scaled action space [-1, 1]
     :param target_noise_clip: the smoothing noise is clipped to [-clip, clip]
-    :param kwargs: the other arguments of :class:`~sb3_marl.MADDPG`
+    :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)
+    :param stats_window_size: number of episodes that the rollout statistics average over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param verbose: 0 no output, 1 info, 2 debug
+    :param device: PyTorch device
+    :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
+    :param seq_len: window length of sequence policies (default 5); not used by "MlpPolicy"
+    :param _init_setup_model: whether to build the networks at creation
     """
 
-    n_critics: ClassVar[int] = 2
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "LstmPolicy": LstmPolicy,
+        "AttentionPolicy": AttentionPolicy,
+        "TransformerPolicy": TransformerPolicy,
+    }
 
     def __init__(
         self,
-        policy: Any,
-        env: Any,
-        critic_mode: str = "joint",
+        policy: str | type[BasePolicy],
+        env: GymEnv | Any,
+        learning_rate: float | Schedule = 1e-3,
+        critic_learning_rate: float | Schedule = 1e-2,
+        buffer_size: int = 500_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.01,
+        gamma: float = 0.95,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        epsilon: float = 0.1,
+        noise_rate: float = 0.1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        critic_input: str = "joint",
+        n_critics: int = 2,
         policy_delay: int = 2,
         target_policy_noise: float = 0.2,
         target_noise_clip: float = 0.5,
-        **kwargs: Any,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: th.device | str = "auto",
+        seed: int | None = None,
+        seq_len: int | None = None,
+        _init_setup_model: bool = True,
     ):
-        if critic_mode not in CRITIC_MODES:
-            raise ValueError(f"critic_mode must be one of {CRITIC_MODES}, got {critic_mode!r}.")
+        if critic_input not in CRITIC_INPUTS:
+            raise ValueError(f"critic_input must be one of {CRITIC_INPUTS}, got {critic_input!r}.")
+        if n_critics < 1:
+            raise ValueError(f"n_critics must be at least 1, got {n_critics}.")
         if policy_delay < 1:
             raise ValueError(f"policy_delay must be at least 1, got {policy_delay}.")
         if target_policy_noise < 0 or target_noise_clip < 0:
             raise ValueError(
                 f"target_policy_noise ({target_policy_noise}) and target_noise_clip ({target_noise_clip}) must be >= 0."
             )
-        # Instance attributes: saved with the model and restored before `_setup_model` on load.
-        self.critic_mode = critic_mode  # type: ignore[misc]
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            critic_learning_rate=critic_learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            epsilon=epsilon,
+            noise_rate=noise_rate,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            seq_len=seq_len,
+            _init_setup_model=False,
+        )
+        self.critic_input = critic_input
+        self.n_critics = n_critics
         self.policy_delay = policy_delay
         self.target_policy_noise = target_policy_noise
         self.target_noise_clip = target_noise_clip
-        super().__init__(policy, env, **kwargs)
+        if _init_setup_model:
+            self._setup_model()
+
+    def _policy_arguments(self) -> dict[str, Any]:
+        return {"critic_input": self.critic_input, "n_critics": self.n_critics}
+
+    def _target_actions(self, next_actor_inputs: tuple[th.Tensor, ...]) -> th.Tensor:
+        """The target policies' actions, with TD3's clipped smoothing noise when ``target_policy_noise > 0``."""
+        actions = self.actor_target(*next_actor_inputs)
+        if self.target_policy_noise > 0:
+            noise = (th.randn_like(actions) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
+            actions = (actions + noise).clamp(-1.0, 1.0) * self.actor.action_mask
+        return actions
+
+    def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
+        """
+        :return: the critics' TD loss, and the number of per-critic losses it sums (for logging their mean)
+        """
+        with th.no_grad():
+            next_actions = self._target_actions(data.next_actor_inputs)
+            next_q = self.critic_target(data.next_observations, data.next_states, next_actions)
+            next_q = next_q.min(dim=0).values  # (n_agents, batch): the minimum over twin critics
+            target_q = data.rewards + (1.0 - data.dones) * self.gamma * next_q
+        current_q = self.critic(data.observations, data.states, data.actions)  # (n_critics, n_agents, batch)
+        # Sum of the critics' own losses: each one's gradient is that of its own mean squared TD error.
+        return (current_q - target_q).pow(2).mean(dim=2).sum(), current_q.shape[0] * current_q.shape[1]
+
+    def _actor_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
+        """
+        :return: the actors' loss (agent a's action from its policy, the others' from the buffer, judged by a's
+            first critic), and the number of per-agent losses it sums
+        """
+        policy_actions = self.actor(*data.actor_inputs)
+        q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
+        return -q_policy.mean(dim=1).sum(), q_policy.shape[0]
+
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_params, actor_target_params = list(self.actor.parameters()), list(self.actor_target.parameters())
+        critic_params, critic_target_params = list(self.critic.parameters()), list(self.critic_target.parameters())
+        actor_losses, critic_losses = [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size)
+
+            critic_loss, n_critic_terms = self._critic_loss(data)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            critic_losses.append(critic_loss.detach() / n_critic_terms)
+
+            if self._n_updates % self.policy_delay == 0:
+                actor_loss, n_actor_terms = self._actor_loss(data)
+                self.actor.optimizer.zero_grad()
+                # Gradients for the actors only: the critics' weight gradients are not needed here.
+                actor_loss.backward(inputs=actor_params)
+                self.actor.optimizer.step()
+                actor_losses.append(actor_loss.detach() / n_actor_terms)
+                soft_update(critic_params, critic_target_params, self.tau)
+                soft_update(actor_params, actor_target_params, self.tau)
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
+        if actor_losses:
+            self.logger.record("train/actor_loss", th.stack(actor_losses).mean().item())
 
     def learn(
         self: SelfMATD3,
@@ -64,4 +221,11 @@ class MATD3(MADDPG):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfMATD3:
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

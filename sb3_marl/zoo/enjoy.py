@@ -17,8 +17,9 @@ from huggingface_sb3 import EnvironmentName
 from rl_zoo3.utils import StoreDict, get_model_path, get_saved_hyperparams
 from stable_baselines3.common.utils import set_random_seed
 
+from sb3_marl.common.env_util import make_vec_env
 from sb3_marl.common.evaluation import evaluate_policy
-from sb3_marl.zoo import ALGOS, make_zoo_vec_env
+from sb3_marl.zoo import ALGOS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -41,7 +42,6 @@ def _parser() -> argparse.ArgumentParser:
         help="record the first env copy to a .gif or .mp4 (default: <run>/videos/<model>.gif); implies --no-render",
     )
     parser.add_argument("--fps", type=int, default=10, help="frames per second of the recording")
-    parser.add_argument("--stochastic", action="store_true", default=False, help="act with exploration noise")
     parser.add_argument("--n-envs", type=int, default=1, help="number of env copies")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--device", type=str, default="auto", help="PyTorch device")
@@ -102,7 +102,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, Any]:
         env_kwargs["render_mode"] = "rgb_array"
     elif render:
         env_kwargs["render_mode"] = "human"
-    env = make_zoo_vec_env(env_name.gym_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    env = make_vec_env(env_name.gym_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=env_kwargs)
     # No replay memory is needed to act
     model = ALGOS[args.algo].load(model_path, env=env, device=args.device, buffer_size=1)
     if args.verbose > 0:
@@ -117,7 +117,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, Any]:
         model,
         env,
         n_eval_episodes=args.n_episodes,
-        deterministic=not args.stochastic,
+        deterministic=True,
         render=render,
         callback=grab_frame if args.record is not None else None,
         return_episode_rewards=True,

@@ -8,38 +8,19 @@ Takes rl_zoo3's command line (``--algo``, ``--env``, ``-n``, ``--seed``, ``-f``,
 import contextlib
 import sys
 from collections.abc import Iterator
-from typing import Any
 
-import rl_zoo3.exp_manager
 import rl_zoo3.train
 
-from sb3_marl.zoo import ALGOS, register
-from sb3_marl.zoo.exp_manager import MultiAgentExperimentManager
+from sb3_marl.zoo import ALGOS
 from sb3_marl.zoo.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
+from sb3_marl.zoo.rl_zoo3_compat import patched
 
 
 @contextlib.contextmanager
 def zoo_patched() -> Iterator[None]:
-    """
-    Within the block, rl_zoo3's modules see our algorithm table, optuna samplers and experiment manager, as its
-    documentation does for external algorithm packages (by assigning its module-level tables); restored after.
-    """
-    register()
-    replacements: list[tuple[Any, str, Any]] = [
-        (rl_zoo3.train, "ALGOS", ALGOS),
-        (rl_zoo3.train, "ExperimentManager", MultiAgentExperimentManager),
-        (rl_zoo3.exp_manager, "ALGOS", ALGOS),
-        (rl_zoo3.exp_manager, "HYPERPARAMS_SAMPLER", HYPERPARAMS_SAMPLER),
-        (rl_zoo3.exp_manager, "HYPERPARAMS_CONVERTER", HYPERPARAMS_CONVERTER),
-    ]
-    saved = [(module, name, getattr(module, name)) for module, name, _ in replacements]
-    try:
-        for module, name, value in replacements:
-            setattr(module, name, value)
+    """Within the block, rl_zoo3 trains our algorithms on our envs (see :func:`~sb3_marl.zoo.rl_zoo3_compat.patched`)."""
+    with patched(ALGOS, HYPERPARAMS_SAMPLER, HYPERPARAMS_CONVERTER):
         yield
-    finally:
-        for module, name, value in saved:
-            setattr(module, name, value)
 
 
 def train(argv: list[str] | None = None) -> None:

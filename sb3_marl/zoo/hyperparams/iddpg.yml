@@ -1,11 +1,20 @@
 # IDDPG: independent critics on the agent's observation and action (paper: IDDPG).
 #
-# One entry per paper scenario. Common to all (SPEC "Hyperparameters", paper Table 2): 2,000,000 steps,
-# 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95, actor lr 0.001, critic lr 0.01.
-# Not in the paper's tables, from the code base it builds on: buffer 500,000, tau 0.01, 100,000 initial
-# uniformly random steps. Per entry: the batch size of the table named in its comment.
-# The paper evaluates every 1,000 steps over 10 episodes: add --eval-freq 1000 --eval-episodes 10.
-# `default` (the common settings) serves mpe2 ids and envs added with sb3_marl.zoo.register_env.
+# One entry per paper scenario, from the paper's hyperparameter tables (Table 2, and Tables 3-7 of its appendix).
+# Common to all (Table 2): 2,000,000 steps, 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95,
+# critic lr 0.01 (simple-tunnel-6a: 0.001, Table 7); actor lr 0.001 (Tables 3-7). `default` takes Table 2's
+# batch size 256.
+# Per entry: the batch size of the table named in its comment.
+# Not in the paper's tables: buffer 500,000 and tau 0.01. The paper names no code base; these two are the
+# defaults of the PyTorch MADDPG github.com/starry-sky6688/MADDPG, whose command-line options and defaults the
+# paper's Table 2 repeats (max-episode-len 100, time-steps 2,000,000, num-adversaries 1, epsilon 0.1,
+# noise-rate 0.1, gamma 0.95, batch-size 256). learning_starts 100,000 (uniformly random steps before the
+# first update) is this project's choice: neither the paper nor that code base has such a warm-up (it updates
+# as soon as its buffer holds one batch).
+# The paper does not say how it evaluates; that code base evaluates every 1,000 steps over 10 episodes: add
+# --eval-freq 1000 --eval-episodes 10 to do the same.
+# `default` (the common settings, without env_kwargs: an env keeps its own episode length) serves mpe2 ids and
+# envs added with sb3_marl.zoo.register_env.
 
 default: &paper
   n_timesteps: !!float 2e6

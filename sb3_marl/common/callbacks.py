@@ -1,0 +1,153 @@
+"""Callbacks for the multi-agent VecEnv: an env-step progress bar and an evaluation callback that counts env episodes."""
+
+import os
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
+
+from sb3_marl.common.evaluation import evaluate_policy
+from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
+
+
+class EnvStepProgressBarCallback(ProgressBarCallback):
+    """SB3's progress bar, advanced by the env copies stepped (a timestep), not by the VecEnv's agent slots."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(self.model.n_copies)
+        return True
+
+
+class MultiAgentEvalCallback(EvalCallback):
+    """
+    SB3's ``EvalCallback`` for multi-agent models: it evaluates with :func:`sb3_marl.evaluate_policy`, so each env
+    episode counts once (SB3's ``evaluate_policy`` counts one episode per VecEnv slot, i.e. per agent), and it also
+    records every agent's return.
+
+    ``evaluations.npz`` holds SB3's keys, ``timesteps`` (n_evals,), ``results`` and ``ep_lengths``
+    (n_evals, n_eval_episodes) with one entry per env episode (the team return, as rl-zoo's plots read it), plus
+    ``agent_results`` (n_evals, n_eval_episodes, n_agents) and ``agents`` (the agent names, in that order).
+    The logger gets ``eval/mean_reward`` (team), ``eval/mean_ep_length`` and ``eval/mean_reward_<agent>``.
+
+    :param eval_env: the evaluation env: a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv` or anything the
+        algorithms accept (a PettingZoo ``ParallelEnv``, a factory of one, ...)
+    :param callback_on_new_best: called when there is a new best model
+    :param callback_after_eval: called after every evaluation
+    :param n_eval_episodes: env episodes per evaluation
+    :param eval_freq: evaluate every ``eval_freq`` calls of the callback (one call per env step of all copies)
+    :param log_path: folder of ``evaluations.npz`` (None: not written)
+    :param best_model_save_path: folder of ``best_model.zip`` (None: not written)
+    :param deterministic: passed to ``predict``
+    :param render: render the evaluation env
+    :param verbose: 0 silent, 1 prints each evaluation
+    :param warn: unused (kept for SB3's signature: the multi-agent VecEnv records episodes itself)
+    """
+
+    eval_env: MultiAgentVecEnv
+
+    def __init__(
+        self,
+        eval_env: Any,
+        callback_on_new_best: BaseCallback | None = None,
+        callback_after_eval: BaseCallback | None = None,
+        n_eval_episodes: int = 5,
+        eval_freq: int = 10000,
+        log_path: str | None = None,
+        best_model_save_path: str | None = None,
+        deterministic: bool = True,
+        render: bool = False,
+        verbose: int = 1,
+        warn: bool = True,
+    ):
+        if n_eval_episodes < 1:
+            raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}.")
+        super().__init__(
+            to_multiagent_vec_env(eval_env),
+            callback_on_new_best=callback_on_new_best,
+            callback_after_eval=callback_after_eval,
+            n_eval_episodes=n_eval_episodes,
+            eval_freq=eval_freq,
+            log_path=log_path,
+            best_model_save_path=best_model_save_path,
+            deterministic=deterministic,
+            render=render,
+            verbose=verbose,
+            warn=warn,
+        )
+        #: per evaluation, per episode, per agent
+        self.evaluations_agent_results: list[list[list[float]]] = []
+
+    def _on_step(self) -> bool:
+        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+            return True
+        team_returns, lengths, agent_returns = evaluate_policy(
+            self.model,
+            self.eval_env,
+            n_eval_episodes=self.n_eval_episodes,
+            deterministic=self.deterministic,
+            render=self.render,
+            return_episode_rewards=True,
+            return_agent_rewards=True,
+        )
+        agents = list(self.eval_env.agents)
+        per_episode = [[agent_returns[agent][i] for agent in agents] for i in range(len(team_returns))]
+        self.evaluations_timesteps.append(self.num_timesteps)
+        self.evaluations_results.append(team_returns)
+        self.evaluations_length.append(lengths)
+        self.evaluations_agent_results.append(per_episode)
+        if self.log_path is not None:
+            np.savez(
+                self.log_path,
+                timesteps=self.evaluations_timesteps,
+                results=self.evaluations_results,
+                ep_lengths=self.evaluations_length,
+                agent_results=self.evaluations_agent_results,
+                agents=agents,
+            )
+        mean_return, std_return = float(np.mean(team_returns)), float(np.std(team_returns))
+        mean_length, std_length = float(np.mean(lengths)), float(np.std(lengths))
+        self.last_mean_reward = mean_return
+        if self.verbose >= 1:
+            print(f"Eval num_timesteps={self.num_timesteps}, episode_reward={mean_return:.2f} +/- {std_return:.2f}")
+            print(f"Episode length: {mean_length:.2f} +/- {std_length:.2f}")
+        self.logger.record("eval/mean_reward", mean_return)
+        self.logger.record("eval/mean_ep_length", mean_length)
+        for agent in agents:
+            self.logger.record(f"eval/mean_reward_{agent}", float(np.mean(agent_returns[agent])))
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+
+        continue_training = True
+        if mean_return > self.best_mean_reward:
+            if self.verbose >= 1:
+                print("New best mean reward!")
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+            self.best_mean_reward = mean_return
+            if self.callback_on_new_best is not None:
+                continue_training = self.callback_on_new_best.on_step()
+        if self.callback is not None:
+            continue_training = continue_training and self._on_event()
+        return continue_training
+
+
+def check_eval_callbacks(callback: BaseCallback) -> None:
+    """
+    Refuse SB3's plain ``EvalCallback`` on a multi-agent VecEnv (in ``callback`` or the lists in it): its
+    ``evaluate_policy`` would count an episode per agent slot, weighting the env episodes unevenly.
+
+    :param callback: the callback passed to ``learn``
+    """
+    if isinstance(callback, CallbackList):
+        for child in callback.callbacks:
+            check_eval_callbacks(child)
+    elif (
+        isinstance(callback, EvalCallback)
+        and not isinstance(callback, MultiAgentEvalCallback)
+        and isinstance(callback.eval_env, MultiAgentVecEnv)
+    ):
+        raise TypeError(
+            f"{type(callback).__name__} evaluates with SB3's evaluate_policy, which counts one episode per agent slot "
+            "of the multi-agent VecEnv. Use sb3_marl.common.callbacks.MultiAgentEvalCallback (same arguments): it "
+            "counts each env episode once and records every agent's return."
+        )

@@ -1,0 +1,193 @@
+"""Everything that reaches into rl_zoo3's internals, in one place: what a new rl_zoo3 release may break.
+
+rl_zoo3 has no plug-in interface for external algorithm packages; its documentation has them assign its
+module-level tables. Each name patched here (:data:`PATCHES`) or overridden in
+:class:`MultiAgentExperimentManager` says why; ``tests/test_zoo.py`` checks that every one of them still exists in
+the installed rl_zoo3 (:data:`USED_NAMES`), so a release that renames one fails a test, not a user's run.
+"""
+
+import contextlib
+import os
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import optuna
+import rl_zoo3.exp_manager
+import rl_zoo3.train
+from optuna.samplers import BaseSampler
+from rl_zoo3.callbacks import TrialEvalCallback
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from sb3_marl.common.callbacks import EnvStepProgressBarCallback, MultiAgentEvalCallback
+from sb3_marl.common.env_util import list_envs, make_vec_env
+
+HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+
+
+def _not_a_gym_env(**_: Any) -> None:
+    raise TypeError(
+        "This id names a PettingZoo ParallelEnv for sb3_marl, registered with gymnasium only so that rl_zoo3 finds "
+        "it; build it with sb3_marl.envs.make_env / make_vec_env instead of gymnasium.make."
+    )
+
+
+def register_gym_id(env_id: str) -> None:
+    """
+    Put ``env_id`` in gymnasium's registry, with an entry point that refuses to build a gymnasium env: rl_zoo3's
+    ``train()`` refuses env ids that are not there (its ``--env`` check), and never builds the env itself here.
+
+    :param env_id: an env name of :func:`~sb3_marl.common.env_util.list_envs`
+    """
+    if env_id not in gym.envs.registry:
+        gym.register(id=env_id, entry_point=_not_a_gym_env)
+
+
+class MultiAgentTrialEvalCallback(TrialEvalCallback, MultiAgentEvalCallback):
+    """rl_zoo3's optuna ``TrialEvalCallback`` (reports and prunes trials), evaluating as :class:`MultiAgentEvalCallback`."""
+
+
+class MultiAgentExperimentManager(ExperimentManager):
+    """
+    rl_zoo3's experiment manager for PettingZoo parallel envs: same arguments, log layout and optuna flow.
+
+    What differs (each an override of an rl_zoo3 method, listed in :data:`USED_NAMES`):
+
+    - ``create_envs``: the env is our :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv` (``n_envs`` copies),
+      writing its episodes to ``<run>/monitor.csv`` in SB3's Monitor format; env wrappers, normalization, frame
+      stacking and ``--vec-env subproc`` are clear errors (they would treat agents as envs, or be ignored); the
+      evaluation env takes the training env's ``env_kwargs`` (also those of the hyperparameter file) unless
+      ``--eval-env-kwargs`` is given;
+    - ``__init__``: the default hyperparameter file is ``sb3_marl/zoo/hyperparams/<algo>.yml``;
+    - ``_preprocess_schedules``: ``critic_learning_rate`` accepts the same forms as ``learning_rate``;
+    - ``is_atari`` ... ``is_panda_gym``: our env ids are not gymnasium envs, none of rl_zoo3's env-family special
+      cases apply (they would look the id up in gymnasium's registry and import env packages);
+    - ``_create_sampler``: with a shared ``--storage`` each worker seeds its optuna sampler independently (the same
+      ``--seed`` in every worker would make them all propose the same trials);
+    - ``objective``: every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` attribute.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        if kwargs.get("config") is None:
+            self.config = str(HYPERPARAMS_DIR / f"{self.algo}.yml")
+
+    @staticmethod
+    def _not_a_gym_family(env_id: str) -> bool:
+        return False
+
+    is_atari = is_minigrid = is_bullet = is_robotics_env = is_panda_gym = _not_a_gym_family
+
+    @staticmethod
+    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
+        if "critic_learning_rate" in hyperparams:
+            critic = ExperimentManager._preprocess_schedules({"learning_rate": hyperparams["critic_learning_rate"]})
+            hyperparams["critic_learning_rate"] = critic["learning_rate"]
+        return hyperparams
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        """
+        :param n_envs: number of env copies
+        :param eval_env: whether it is the evaluation env (not logged; ``eval_env_kwargs``)
+        :param no_log: do not write the monitor file (hyperparameter optimization)
+        :return: the multi-agent VecEnv
+        """
+        if self.vec_env_class is not DummyVecEnv:
+            raise ValueError(
+                f"--vec-env {self.args.vec_env} is not supported: the env copies (n_envs) step in this process, "
+                "inside the multi-agent VecEnv. Leave --vec-env at its default."
+            )
+        unsupported = {
+            "normalize": self.normalize,
+            "frame_stack": self.frame_stack,
+            "env_wrapper": self.env_wrapper,
+            "vec_env_wrapper": self.vec_env_wrapper,
+        }
+        given = [key for key, value in unsupported.items() if value]
+        if given:
+            raise ValueError(
+                f"The hyperparameters {given} wrap the env, which the multi-agent VecEnv does not support "
+                "(a wrapper would treat each agent as an env); remove them from the hyperparameter file."
+            )
+        log_dir = None if eval_env or no_log else self.save_path
+        env_kwargs = self.env_kwargs
+        # rl_zoo3 keeps the command line's env_kwargs for evaluation even when the file sets some; its private
+        # `_eval_env_kwargs_args` (the --eval-env-kwargs given) tells whether the user asked for other ones.
+        if eval_env and self._eval_env_kwargs_args is not None:
+            env_kwargs = self.eval_env_kwargs
+        return make_vec_env(self.env_name.gym_id, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs, monitor_dir=log_dir)
+
+    def _create_sampler(self, sampler_method: str) -> BaseSampler:
+        if self.storage is None:
+            return super()._create_sampler(sampler_method)
+        # rl_zoo3's sampler reads `self.seed`; None makes optuna seed it from the OS, for this call only.
+        seed, self.seed = self.seed, None
+        try:
+            return super()._create_sampler(sampler_method)
+        finally:
+            self.seed = seed
+
+    def objective(self, trial: optuna.Trial) -> float:
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        return super().objective(trial)
+
+
+#: (module, name, why): rl_zoo3's module-level names that :func:`patched` replaces
+PATCHES: list[tuple[Any, str, str]] = [
+    (rl_zoo3.train, "ALGOS", "train() validates --algo against it and looks the class up"),
+    (rl_zoo3.train, "ExperimentManager", "train() builds the manager by this name"),
+    (rl_zoo3.exp_manager, "ALGOS", "the manager builds and loads the model from it"),
+    (rl_zoo3.exp_manager, "HYPERPARAMS_SAMPLER", "the manager's optuna objective samples with it (-optimize)"),
+    (rl_zoo3.exp_manager, "HYPERPARAMS_CONVERTER", "the manager converts a stored trial with it (--trial-id)"),
+    (rl_zoo3.exp_manager, "EvalCallback", "create_callbacks builds it: ours counts each env episode once"),
+    (rl_zoo3.exp_manager, "TrialEvalCallback", "objective builds it: ours counts each env episode once"),
+    (rl_zoo3.exp_manager, "ProgressBarCallback", "create_callbacks builds it for -P: ours counts env steps"),
+]
+
+#: every rl_zoo3 name this module relies on: module attributes, then ExperimentManager's methods and attributes
+USED_NAMES: dict[str, list[str]] = {
+    "rl_zoo3.train": ["ALGOS", "ExperimentManager", "train"],
+    "rl_zoo3.exp_manager": ["ALGOS", "HYPERPARAMS_SAMPLER", "HYPERPARAMS_CONVERTER", "EvalCallback",
+                            "TrialEvalCallback", "ProgressBarCallback", "ExperimentManager"],
+    "ExperimentManager methods": ["create_envs", "_preprocess_schedules", "is_atari", "is_minigrid", "is_bullet",
+                                  "is_robotics_env", "is_panda_gym", "_create_sampler", "objective"],
+    "ExperimentManager attributes": ["config", "algo", "vec_env_class", "normalize", "frame_stack", "env_wrapper",
+                                     "vec_env_wrapper", "save_path", "env_kwargs", "eval_env_kwargs",
+                                     "_eval_env_kwargs_args", "env_name", "seed", "storage", "args"],
+}
+
+
+@contextlib.contextmanager
+def patched(algos: dict[str, Any], samplers: dict[str, Any], converters: dict[str, Any]) -> Iterator[None]:
+    """
+    Within the block, rl_zoo3 sees our algorithms, optuna samplers, experiment manager and callbacks (:data:`PATCHES`),
+    and every registered env name is in gymnasium's registry; rl_zoo3's names are restored after.
+
+    :param algos: rl-zoo algorithm names -> classes
+    :param samplers: algorithm names -> optuna samplers
+    :param converters: algorithm names -> trial parameter converters
+    """
+    for env_id in list_envs():
+        register_gym_id(env_id)
+    values = {
+        (rl_zoo3.train, "ALGOS"): algos,
+        (rl_zoo3.train, "ExperimentManager"): MultiAgentExperimentManager,
+        (rl_zoo3.exp_manager, "ALGOS"): algos,
+        (rl_zoo3.exp_manager, "HYPERPARAMS_SAMPLER"): samplers,
+        (rl_zoo3.exp_manager, "HYPERPARAMS_CONVERTER"): converters,
+        (rl_zoo3.exp_manager, "EvalCallback"): MultiAgentEvalCallback,
+        (rl_zoo3.exp_manager, "TrialEvalCallback"): MultiAgentTrialEvalCallback,
+        (rl_zoo3.exp_manager, "ProgressBarCallback"): EnvStepProgressBarCallback,
+    }
+    saved = [(module, name, getattr(module, name)) for module, name, _ in PATCHES]
+    try:
+        for module, name, _ in PATCHES:
+            setattr(module, name, values[(module, name)])
+        yield
+    finally:
+        for module, name, value in saved:
+            setattr(module, name, value)
