@@ -262,3 +262,33 @@ def test_sampled_hyperparameters_construct_the_model(algo: str):
     assert model.policy.critic.optimizer.param_groups[0]["lr"] == 3e-3
     assert (model.seq_len == 10) == (algo in {"maddpg_lstm", "maddpg_attention", "maddpg_transformer"})
     model.learn(20)
+
+
+def test_every_rl_zoo3_name_we_use_exists():
+    # A release of rl_zoo3 that renames one of these fails here, not in a user's run.
+    import importlib
+    import inspect
+
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_marl.zoo import rl_zoo3_compat
+
+    for module_name in ("rl_zoo3.train", "rl_zoo3.exp_manager"):
+        module = importlib.import_module(module_name)
+        missing = [name for name in rl_zoo3_compat.USED_NAMES[module_name] if not hasattr(module, name)]
+        assert missing == [], f"{module_name} lacks {missing}"
+    assert {(module.__name__, name) for module, name, _ in rl_zoo3_compat.PATCHES} <= {
+        (module, name) for module in ("rl_zoo3.train", "rl_zoo3.exp_manager") for name in rl_zoo3_compat.USED_NAMES[module]
+    }
+    methods = rl_zoo3_compat.USED_NAMES["ExperimentManager methods"]
+    assert [name for name in methods if not callable(getattr(ExperimentManager, name, None))] == []
+    # Every method we override is in the list, so the list cannot fall behind the code
+    overridden = {name for name in vars(rl_zoo3_compat.MultiAgentExperimentManager) if name in vars(ExperimentManager)}
+    assert overridden - {"__init__", "__doc__", "__module__"} <= set(methods)
+    # Instance attributes: set in ExperimentManager.__init__ (read off its source, not a built instance)
+    source = inspect.getsource(ExperimentManager.__init__)
+    attributes = rl_zoo3_compat.USED_NAMES["ExperimentManager attributes"]
+    assert [name for name in attributes if not re.search(rf"self\.{name}\b(: [^=\n]+)? = ", source)] == []
+    # The callbacks we patch in are built by rl_zoo3 with the arguments our classes take
+    for module, name, _ in rl_zoo3_compat.PATCHES:
+        assert name in inspect.getsource(module), f"{module.__name__} no longer uses {name}"
