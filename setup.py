@@ -29,7 +29,7 @@ setup(
     ],
     extras_require={
         # The tests cover the rl-zoo workflow and its plots, so they need both extras
-        "tests": ["pytest", "pytest-timeout", "ruff", "tensorboard", "tqdm", "rich", *ZOO, *PLOTS],
+        "tests": ["pytest", "pytest-timeout", "ruff", "mypy>=2.4,<3", "tensorboard", "tqdm", "rich", *ZOO, *PLOTS],
         "zoo": ZOO,
         "plots": PLOTS,
         "extra": ["tensorboard", "tqdm", "rich"],

@@ -1,6 +1,6 @@
 """Replay buffers that store joint transitions: all agents of one env copy at one step, plus the global state."""
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -130,6 +130,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         :param old_copies: (stored steps per new copy, n_copies) the old copy of each stored step
         """
 
+    # (ignore: also takes the global states, which SB3's signature has no room for)
     def add(  # type: ignore[override]
         self,
         obs: np.ndarray,
@@ -171,6 +172,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             self.full = True
             self.pos = 0
 
+    # (ignore: returns joint samples, not SB3's ReplayBufferSamples)
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> MultiAgentReplayBufferSamples:  # type: ignore[override]
         """
         A minibatch of joint transitions, drawn uniformly (with replacement) from :attr:`rng`.
@@ -192,6 +194,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         batch_inds = self.rng.integers(0, upper, size=batch_size)
         return self._get_samples(batch_inds)
 
+    # (ignore: returns joint samples, not SB3's ReplayBufferSamples)
     def _get_samples(  # type: ignore[override]
         self, batch_inds: np.ndarray, env: VecNormalize | None = None
     ) -> MultiAgentReplayBufferSamples:
@@ -259,6 +262,7 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
         """The env was reset: the next step of every copy starts an episode."""
         self._next_is_start[:] = True
 
+    # (ignore: also takes the global states, which SB3's signature has no room for)
     def add(  # type: ignore[override]
         self,
         obs: np.ndarray,
@@ -272,7 +276,7 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
     ) -> None:
         """Store one step of every env copy (see :meth:`MultiAgentReplayBuffer.add`) and where episodes start."""
         self.episode_starts[self.pos] = self._next_is_start
-        self._next_is_start = np.asarray(done).reshape(self.n_copies, -1).all(axis=1)
+        self._next_is_start = cast(np.ndarray, np.asarray(done).reshape(self.n_copies, -1).all(axis=1))  # 2-D in: an array out
         super().add(obs, next_obs, action, reward, done, infos, state=state, next_state=next_state)
 
     def window_mask(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
 """Callbacks for the multi-agent VecEnv: an env-step progress bar and an evaluation callback that counts env episodes."""
 
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
@@ -9,9 +9,14 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from sb3_marl.common.evaluation import evaluate_policy
 from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
 
+if TYPE_CHECKING:  # the algorithms import this module
+    from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
+
 
 class EnvStepProgressBarCallback(ProgressBarCallback):
     """SB3's progress bar, advanced by the env copies stepped (a timestep), not by the VecEnv's agent slots."""
+
+    model: "MultiAgentOffPolicyAlgorithm"  # the algorithms add this callback themselves
 
     def _on_step(self) -> bool:
         self.pbar.update(self.model.n_copies)

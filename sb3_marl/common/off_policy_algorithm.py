@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
 from sb3_marl.common.env_util import make_vec_env
-from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
 
@@ -69,8 +69,17 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     """
 
     policy: MultiAgentPolicy
+    policy_class: type[MultiAgentPolicy]
     replay_buffer: MultiAgentReplayBuffer
     env: MultiAgentVecEnv
+    action_space: spaces.Box  # checked by SB3 (supported_action_spaces)
+    #: the multi-agent VecEnv's observations are one array (SB3 also allows dicts)
+    _last_obs: np.ndarray | None
+    #: aliases of the policy's networks
+    actor: AgentNetwork
+    actor_target: AgentNetwork
+    critic: AgentNetwork
+    critic_target: AgentNetwork
     #: the model's own random generator (exploration and replay sampling), seeded by ``seed``
     np_random: np.random.Generator
 
@@ -223,7 +232,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         if self.env is not None:
             self._check_env(self.env)
         assert self.agent_layout is not None, "A model needs an env or a saved agent layout"
-        sequence_kwargs = {"seq_len": self.seq_len} if issubclass(self.policy_class, SequencePolicy) else {}
+        sequence_kwargs: dict[str, Any] = {"seq_len": self.seq_len} if issubclass(self.policy_class, SequencePolicy) else {}
         if self.replay_buffer is None:
             default_buffer = SequenceReplayBuffer if sequence_kwargs else MultiAgentReplayBuffer
             buffer_class = self.replay_buffer_class or default_buffer
@@ -307,6 +316,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         return self.n_slots // self.agent_layout.n_agents
 
     # --- acting ----------------------------------------------------------------------------------------
+    # (ignore: for a dict observation the actions are a dict, where SB3's predict returns an array)
     def predict(  # type: ignore[override]
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -405,6 +415,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 self.replay_buffer.reset_episodes()
         return total_timesteps, callback
 
+    # (ignore: narrows SB3's signature to the multi-agent buffer and array observations)
     def _store_transition(  # type: ignore[override]
         self,
         replay_buffer: MultiAgentReplayBuffer,
@@ -415,6 +426,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         infos: list[dict[str, Any]],
     ) -> None:
         """Store the joint transition, with terminal observations and states where an episode ended."""
+        assert self._last_obs is not None and self._last_state is not None  # set by _setup_learn
         next_obs = deepcopy(new_obs)
         new_state = self.env.get_state()
         next_state = new_state.copy()
@@ -452,6 +464,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 )
         super().dump_logs()
 
+    # (ignore: narrows SB3's signature to the multi-agent VecEnv and buffer)
     def collect_rollouts(  # type: ignore[override]
         self,
         env: MultiAgentVecEnv,

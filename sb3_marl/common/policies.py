@@ -1,6 +1,7 @@
 """All agents' actors and critics in one policy, batched over agents."""
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,16 @@ from sb3_marl.common.vec_env import AgentLayout
 CRITIC_INPUTS = ("joint", "own", "local")
 
 
-class MultiAgentActor(nn.Module):
+class AgentNetwork(nn.Module):
+    """
+    The base of the actors and critics a :class:`MultiAgentPolicy` holds (all agents' networks in one module),
+    declaring the optimizer the policy gives them, as SB3's ``BasePolicy`` declares its own.
+    """
+
+    optimizer: th.optim.Optimizer
+
+
+class MultiAgentActor(AgentNetwork):
     """
     The deterministic actors of all agents: ``(n_agents, batch, obs_dim) -> (n_agents, batch, act_dim)`` in
     [-1, 1]; padded action entries (agents with fewer actions than the largest) are always 0.
@@ -36,7 +46,7 @@ class MultiAgentActor(nn.Module):
         return self.mlp(obs) * self.action_mask
 
 
-class MultiAgentCritic(nn.Module):
+class MultiAgentCritic(AgentNetwork):
     """
     ``n_critics`` Q-functions per agent, all in one call. What they read is ``critic_input``:
 
@@ -76,6 +86,7 @@ class MultiAgentCritic(nn.Module):
 
     def _own_action_weight(self) -> th.Tensor:
         """(groups, act_dim, out): the rows of the joint input's weight that read each critic's own action."""
+        assert self.input_layer.shared_weight is not None  # the joint input (the only caller) is all shared
         weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, groups, out)
         n, out = self.n_agents, weight.shape[-1]
         # Rows of agent a's action, columns of a's critics: a diagonal over the two agent axes (a view).
@@ -142,10 +153,10 @@ class MultiAgentPolicy(BasePolicy):
     :param critic_kwargs: settings of the critic that a subclass builds (e.g. FACMAC's mixer)
     """
 
-    actor: MultiAgentActor
-    actor_target: MultiAgentActor
-    critic: MultiAgentCritic
-    critic_target: MultiAgentCritic
+    actor: AgentNetwork
+    actor_target: AgentNetwork
+    critic: AgentNetwork
+    critic_target: AgentNetwork
 
     def __init__(
         self,
@@ -161,6 +172,7 @@ class MultiAgentPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = False,
+        *,  # set by subclasses, which pass the other arguments on as `*args`
         actor_kwargs: dict[str, Any] | None = None,
         critic_kwargs: dict[str, Any] | None = None,
     ):
@@ -205,14 +217,16 @@ class MultiAgentPolicy(BasePolicy):
             # The fused kernel is 3x faster than the default per-tensor loop on CPU (benchmarks/throughput.py).
             self.optimizer_kwargs = {**self.optimizer_kwargs, "fused": True}
         critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
-        self.actor.optimizer = self.optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
-        self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
+        # Typed as a factory: `Optimizer`'s own signature is (params, defaults), the concrete optimizers take `lr`.
+        make_optimizer: Callable[..., th.optim.Optimizer] = self.optimizer_class
+        self.actor.optimizer = make_optimizer(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.critic.optimizer = make_optimizer(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
 
-    def _make_actor(self, net_arch: list[int]) -> nn.Module:
+    def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
         """The actors (sequence policies build sequence actors from ``actor_kwargs``)."""
         return MultiAgentActor(self.layout, net_arch, self.activation_fn)
 
-    def _make_critic(self, net_arch: list[int]) -> nn.Module:
+    def _make_critic(self, net_arch: list[int]) -> AgentNetwork:
         """The critics (subclasses build others from ``critic_kwargs``, e.g. FACMAC's mixed utilities)."""
         return MultiAgentCritic(self.layout, self.critic_input, net_arch, self.activation_fn, self.n_critics)
 
@@ -313,6 +327,7 @@ class MultiAgentPolicy(BasePolicy):
         """
         return 2.0 * (action - self._np_low) / (self._np_high - self._np_low) - 1.0
 
+    # (ignore: for a dict observation the actions are a dict, where SB3's predict returns an array)
     def predict(  # type: ignore[override]
         self,
         observation: np.ndarray | dict[str, np.ndarray],

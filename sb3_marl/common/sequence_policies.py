@@ -6,13 +6,14 @@ The actor of agent a decides u_a at step t from its last ``seq_len`` observation
 states, and reset where ``episode_start`` is true.
 """
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
-from sb3_marl.common.policies import MultiAgentPolicy
+from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.torch_layers import AgentMlp, AgentSequenceExtractor
 from sb3_marl.common.vec_env import AgentLayout
 
@@ -20,7 +21,7 @@ from sb3_marl.common.vec_env import AgentLayout
 WindowState = tuple[np.ndarray, np.ndarray]
 
 
-class SequenceActor(nn.Module):
+class SequenceActor(AgentNetwork):
     """
     The sequence actors of all agents: ``(windows, mask) -> actions`` with windows (n_agents, batch, seq_len,
     obs_dim), mask (batch, seq_len) True on real steps, actions (n_agents, batch, act_dim) in [-1, 1], read from the
@@ -108,7 +109,7 @@ class SequencePolicy(MultiAgentPolicy):
     def mode_dependent(self) -> bool:
         return self.kind != "lstm" and self.actor_kwargs["dropout"] > 0
 
-    def _make_actor(self, net_arch: list[int]) -> nn.Module:
+    def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
         return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **extractor_kwargs)
 
@@ -117,13 +118,14 @@ class SequencePolicy(MultiAgentPolicy):
         data.update(self.actor_kwargs)
         return data
 
-    def _predict(self, observation: th.Tensor, deterministic: bool = True) -> th.Tensor:
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         """
         :param observation: windows (n_agents, batch, seq_len, obs_dim), every step real; or the current
             observations (n_agents, batch, obs_dim) alone, read as the first step of an episode (the window holds
             nothing else)
         :return: scaled actions in [-1, 1], (n_agents, batch, act_dim)
         """
+        assert isinstance(observation, th.Tensor)  # the observation space is a Box: no dict observations
         if observation.dim() == 3:
             n_agents, batch, obs_dim = observation.shape
             windows = observation.new_zeros(n_agents, batch, self.seq_len, obs_dim)
@@ -161,7 +163,7 @@ class SequencePolicy(MultiAgentPolicy):
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).ravel()
             if starts.size == n_copies * n_agents:
-                starts = starts.reshape(n_copies, n_agents).any(axis=1)
+                starts = cast(np.ndarray, starts.reshape(n_copies, n_agents).any(axis=1))  # 2-D in: an array out
             starts = np.broadcast_to(starts, (n_copies,))
             # Only the current observation survives an episode start.
             windows[starts, :, :-1] = 0.0

@@ -108,6 +108,7 @@ class AgentCriticInput(nn.Module):
         :param x: (batch, shared_dim), the same for all agents
         :return: (n_groups, batch, out) without the bias
         """
+        assert self.shared_weight is not None, "shared() needs a shared input part (shared_dim > 0)"
         batch = x.shape[0]
         out = x @ self.shared_weight.view(x.shape[1], -1)  # (batch, n_groups * out)
         return out.view(batch, self.n_groups, self.out_features).transpose(0, 1)
@@ -119,9 +120,13 @@ class AgentCriticInput(nn.Module):
         :return: (n_groups, batch, out)
         """
         if shared is None:
+            assert own is not None and self.own_weight is not None, "an input needs a shared or an own part"
             return th.baddbmm(self.bias, own, self.own_weight)
         out = self.shared(shared) + self.bias
-        return out if own is None else th.baddbmm(out, own, self.own_weight)
+        if own is None:
+            return out
+        assert self.own_weight is not None, "an own input part needs own_dim > 0"
+        return th.baddbmm(out, own, self.own_weight)
 
 
 class AgentLayerNorm(nn.Module):

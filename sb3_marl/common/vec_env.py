@@ -19,9 +19,11 @@ from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
 ParallelEnvFactory = Callable[[], ParallelEnv]
+#: SB3's ``VecEnvStepReturn`` (observations, rewards, dones, infos) with the observations always one array
+MultiAgentStepReturn = tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]
 
 
 @dataclass(frozen=True)
@@ -185,7 +187,7 @@ class MultiAgentVecEnv(VecEnv):
         self._results_writer: ResultsWriter | None = None
         if monitor_file is not None:
             env_id = str(getattr(first, "metadata", {}).get("name", type(first).__name__))
-            header = {"t_start": self._t_start, "env_id": env_id}
+            header: dict[str, float | str] = {"t_start": self._t_start, "env_id": env_id}
             extra_keys = tuple(f"r_{agent}" for agent in self.agents)
             self._results_writer = ResultsWriter(monitor_file, header=header, extra_keys=extra_keys)
 
@@ -238,7 +240,12 @@ class MultiAgentVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions).reshape(self.n_copies, self.n_agents, -1)
 
-    def step_wait(self) -> VecEnvStepReturn:
+    def step(self, actions: np.ndarray) -> MultiAgentStepReturn:
+        # VecEnv.step, typed with this VecEnv's return (SB3's allows dict and tuple observations)
+        self.step_async(actions)
+        return self.step_wait()
+
+    def step_wait(self) -> MultiAgentStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() called before step_async().")
         n_agents, lay = self.n_agents, self.layout
@@ -265,7 +272,7 @@ class MultiAgentVecEnv(VecEnv):
             self._write_obs(c, obs)
             if copy_done:
                 terminal_state = self._read_state(c)
-                episode = {
+                episode: dict[str, Any] = {
                     "r": float(self._ep_returns[c].sum()),
                     "l": int(self._ep_lengths[c]),
                     "t": round(time.time() - self._t_start, 6),
@@ -416,6 +423,11 @@ def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
     )
 
 
+def _returning(env: ParallelEnv) -> ParallelEnvFactory:
+    """A factory that returns ``env`` itself."""
+    return lambda: env
+
+
 def to_multiagent_vec_env(
     env: Any, n_envs: int = 1, seed: int | None = None, monitor_file: str | None = None
 ) -> MultiAgentVecEnv:
@@ -444,7 +456,7 @@ def to_multiagent_vec_env(
             raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
         venv = env
     elif (par_envs := _supersuit_parallel_envs(env)) is not None:
-        venv = MultiAgentVecEnv([lambda e=e: e for e in par_envs], monitor_file)
+        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file)
     elif isinstance(env, VecEnv):
         raise TypeError(
             f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
@@ -455,7 +467,7 @@ def to_multiagent_vec_env(
     else:
         env = _check_parallel_env(env)
         copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
-        venv = MultiAgentVecEnv([lambda e=e: e for e in copies], monitor_file)
+        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file)
         if seed is None and n_envs > 1:
             # The copies carry the original's random generator state: give each its own stream.
             seed = int(np.random.SeedSequence().generate_state(1)[0])

@@ -92,8 +92,6 @@ class FACMAC(MATD3):
     ):
         if team_reward not in TEAM_REWARDS:
             raise ValueError(f"team_reward must be one of {TEAM_REWARDS}, got {team_reward!r}.")
-        # Set before the base constructor: `_check_env` (called by it) reads it.
-        self.team_reward = team_reward
         super().__init__(
             policy,
             env,
@@ -123,8 +121,11 @@ class FACMAC(MATD3):
             device=device,
             seed=seed,
             seq_len=seq_len,
-            _init_setup_model=_init_setup_model,
+            _init_setup_model=False,
         )
+        self.team_reward = team_reward
+        if _init_setup_model:
+            self._setup_model()
 
     def _check_env(self, env: MultiAgentVecEnv) -> None:
         super()._check_env(env)
@@ -134,7 +135,8 @@ class FACMAC(MATD3):
             if getattr(getattr(copy, "unwrapped", copy), "reward_type", "team") == "individual":
                 raise _individual_reward_error(f"the env {type(copy.unwrapped).__name__} gives each agent its own reward")
 
-    def _store_transition(
+    # (ignore: narrows SB3's signature to the multi-agent buffer and array observations, as the base class does)
+    def _store_transition(  # type: ignore[override]
         self,
         replay_buffer: MultiAgentReplayBuffer,
         buffer_action: np.ndarray,

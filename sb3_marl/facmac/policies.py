@@ -5,7 +5,7 @@ from typing import Any
 import torch as th
 from torch import nn
 
-from sb3_marl.common.policies import MultiAgentCritic, MultiAgentPolicy
+from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
 from sb3_marl.common.vec_env import AgentLayout
 
@@ -60,7 +60,7 @@ class MixingNetwork(nn.Module):
         return (th.bmm(hidden, w2).view(batch) + self.value(state).view(batch))
 
 
-class FactoredCritic(nn.Module):
+class FactoredCritic(AgentNetwork):
     """
     Per-agent utilities Q_a(o_a, u_a), all agents in one call, and the mixer that combines them.
 
@@ -126,7 +126,7 @@ class FACMACPolicy(MultiAgentPolicy):
         """The mixer's kind (see :class:`MixingNetwork`)."""
         return self.critic_kwargs["mixer"]
 
-    def _make_critic(self, net_arch: list[int]) -> nn.Module:
+    def _make_critic(self, net_arch: list[int]) -> AgentNetwork:
         return FactoredCritic(self.layout, net_arch, self.activation_fn, **self.critic_kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

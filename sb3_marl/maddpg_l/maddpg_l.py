@@ -16,7 +16,7 @@ SelfMADDPG_L = TypeVar("SelfMADDPG_L", bound="MADDPG_L")
 class MADDPG_L(MATD3):
     """
     MADDPG-L: as :class:`~sb3_marl.MADDPG`, but agent a's critic sees the global state and only its own
-    action, Q_a(s, u_a), so its input no longer grows with the number of agents' actions.
+    action, Q_a(s, u_a), so its input does not grow with the number of agents' actions.
 
     The parameters are :class:`~sb3_marl.MATD3`'s, less the ones this special case fixes (``critic_input="own"``,
     one critic per agent, ``policy_delay=1``, no target policy smoothing); the defaults are the paper's (actor lr

@@ -9,6 +9,7 @@ each episode's team and per-agent returns and their means.
 import argparse
 import importlib
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -66,14 +67,14 @@ def _saved_env_kwargs(log_path: str, env_name: str) -> dict[str, Any]:
     return env_kwargs
 
 
-def _write_video(path: str, frames: list[np.ndarray], fps: int) -> None:
+def _write_video(path: str, frames: Sequence[np.ndarray], fps: int) -> None:
     import imageio.v2 as imageio
 
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     if path.endswith(".gif"):
-        imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+        imageio.mimsave(path, list(frames), duration=1000 / fps, loop=0)
     elif path.endswith(".mp4"):
-        imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
+        imageio.mimsave(path, list(frames), fps=fps, macro_block_size=1)
     else:
         raise ValueError(f"--record writes a .gif or an .mp4, got {path!r}.")
 
@@ -111,7 +112,10 @@ def enjoy(argv: list[str] | None = None) -> dict[str, Any]:
     frames: list[np.ndarray] = []
 
     def grab_frame(_locals: dict[str, Any], _globals: dict[str, Any]) -> None:
-        frames.append(env.render())
+        frame = env.render()
+        if frame is None:
+            raise RuntimeError("--record needs frames, but the env's render() returned None with render_mode='rgb_array'.")
+        frames.append(frame)
 
     team_returns, lengths, agent_returns = evaluate_policy(
         model,

@@ -11,7 +11,7 @@ import os
 import socket
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import gymnasium as gym
 import optuna
@@ -28,7 +28,7 @@ from sb3_marl.common.env_util import list_envs, make_vec_env
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 
 
-def _not_a_gym_env(**_: Any) -> None:
+def _not_a_gym_env(**_: Any) -> NoReturn:
     raise TypeError(
         "This id names a PettingZoo ParallelEnv for sb3_marl, registered with gymnasium only so that rl_zoo3 finds "
         "it; build it with sb3_marl.envs.make_env / make_vec_env instead of gymnasium.make."
@@ -125,7 +125,8 @@ class MultiAgentExperimentManager(ExperimentManager):
         if self.storage is None:
             return super()._create_sampler(sampler_method)
         # rl_zoo3's sampler reads `self.seed`; None makes optuna seed it from the OS, for this call only.
-        seed, self.seed = self.seed, None
+        # (ignore: rl_zoo3 declares `seed` an int, though the optuna samplers it makes take None)
+        seed, self.seed = self.seed, None  # type: ignore[assignment]
         try:
             return super()._create_sampler(sampler_method)
         finally:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import gymnasium
 import numpy as np
@@ -340,7 +340,7 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             return width / 2 + point[0] * scale, height / 2 - point[1] * scale
 
         def rgb(color: np.ndarray) -> tuple[int, int, int]:
-            return tuple(int(c) for c in np.clip(color * 255, 0, 255))  # type: ignore[return-value]
+            return cast(tuple[int, int, int], tuple(int(c) for c in np.clip(color * 255, 0, 255)))  # colors are RGB
 
         surface.fill((255, 255, 255))
         landmarks = self.world.landmarks

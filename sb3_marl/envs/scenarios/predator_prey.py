@@ -22,6 +22,7 @@ obstacles relative to it (2 M), predators relative to it (2 P), other prey relat
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from mpe2._mpe_utils.core import Action, Agent
@@ -177,11 +178,12 @@ class PredatorPreyScenario(ArenaScenario):
         elif self.prey_policy == "escape":
             vector = self.escape_action(prey)
         else:
-            vector = np.asarray(self.prey_policy(self.prey_observation(prey).astype(np.float32)), dtype=np.float64)  # type: ignore[operator]
+            assert callable(self.prey_policy)  # __init__ accepts no other strings than "random" and "escape"
+            vector = np.asarray(self.prey_policy(self.prey_observation(prey).astype(np.float32)), dtype=np.float64)
             if vector.shape != (MOVE_DIM,):
                 raise ValueError(f"prey_policy must return an action of shape ({MOVE_DIM},), got {vector.shape}")
         action = Action()
-        action.u = move_force(np.clip(vector, 0.0, 1.0), prey.accel)  # type: ignore[arg-type]
+        action.u = move_force(np.clip(vector, 0.0, 1.0), prey.accel)
         action.c = np.zeros(0)
         return action
 
@@ -253,6 +255,6 @@ class PredatorPreyEnv(ArenaParallelEnv):
         self.metadata = {**self.metadata, "name": "predator_prey"}
 
 
-def parallel_env(**kwargs: object) -> PredatorPreyEnv:
+def parallel_env(**kwargs: Any) -> PredatorPreyEnv:
     """Build a :class:`PredatorPreyEnv`; keyword arguments as in its constructor."""
-    return PredatorPreyEnv(**kwargs)  # type: ignore[arg-type]
+    return PredatorPreyEnv(**kwargs)

@@ -15,6 +15,8 @@ obstacles relative to the agent (4), the other agents relative to the agent (2 (
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from mpe2._mpe_utils.core import Agent
 
@@ -161,6 +163,6 @@ class SimpleTunnelEnv(ArenaParallelEnv):
         self.metadata = {**self.metadata, "name": f"simple_tunnel_{n_agents}a"}
 
 
-def parallel_env(**kwargs: object) -> SimpleTunnelEnv:
+def parallel_env(**kwargs: Any) -> SimpleTunnelEnv:
     """Build a :class:`SimpleTunnelEnv`; keyword arguments as in its constructor."""
-    return SimpleTunnelEnv(**kwargs)  # type: ignore[arg-type]
+    return SimpleTunnelEnv(**kwargs)

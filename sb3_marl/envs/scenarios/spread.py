@@ -11,6 +11,8 @@ agent (2 N), of the obstacles (2 M), of the other agents (2 (N - 1))]``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from mpe2._mpe_utils.core import Agent
 
@@ -136,6 +138,6 @@ class SpreadEnv(ArenaParallelEnv):
         self.metadata = {**self.metadata, "name": f"spread_{n_agents}a"}
 
 
-def parallel_env(**kwargs: object) -> SpreadEnv:
+def parallel_env(**kwargs: Any) -> SpreadEnv:
     """Build a :class:`SpreadEnv`; keyword arguments as in its constructor."""
-    return SpreadEnv(**kwargs)  # type: ignore[arg-type]
+    return SpreadEnv(**kwargs)

@@ -9,6 +9,8 @@ team reward, minus the sum over targets of the distance to the nearest agent, mi
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sb3_marl.envs.scenarios._base import ArenaParallelEnv, check_positive
@@ -158,6 +160,6 @@ class TunnelEnv(ArenaParallelEnv):
         self.metadata = {**self.metadata, "name": "tunnel"}
 
 
-def parallel_env(**kwargs: object) -> TunnelEnv:
+def parallel_env(**kwargs: Any) -> TunnelEnv:
     """Build a :class:`TunnelEnv`; keyword arguments as in its constructor."""
-    return TunnelEnv(**kwargs)  # type: ignore[arg-type]
+    return TunnelEnv(**kwargs)
