@@ -4,13 +4,15 @@ Every run is built exactly as ``python -m sb3_marl.train --algo A --env E [-para
 shipped hyperparameter entry, through the rl-zoo experiment manager), then three rates are measured on it:
 
 - ``warm-up steps/s``: the first ``learning_starts`` (100,000) steps act at random and do not update;
-- ``train steps/s``: afterwards one update per env step at the entry's batch size;
-- ``eval steps/s``: deterministic evaluation episodes (the paper evaluates every 1,000 steps over 10 episodes,
-  i.e. 2,000,000 more env steps over a run).
+- ``train steps/s``: afterwards one update per env step at the entry's batch size; for FACMAC's staged schedule
+  (``mixer_start``, Fig. 6) the rate of each stage, the first without the mixer;
+- ``eval steps/s``: deterministic evaluation episodes (the README's runs evaluate every 1,000 steps over 10
+  episodes, i.e. 2,000,000 more env steps over a run).
 
 Each rate is the median of ``--repeats`` timed chunks of about ``--chunk-seconds``. A run's cost is
-``1e5 / warm-up + 1.9e6 / train`` (train only) plus ``2e6 / eval`` (with the paper's evaluation), for one seed,
-on this machine's default torch threads. A JSON line per run goes to ``--json``.
+``1e5 / warm-up + 1.9e6 / train`` (train only; a staged run splits the 1.9e6 at ``mixer_start``) plus
+``2e6 / eval`` (with that evaluation), for one seed, on this machine's default torch threads. A JSON line per run
+goes to ``--json``.
 
 Usage: ``python benchmarks/paper_cost.py [--figures 4 8 ...] [--repeats 3] [--chunk-seconds 3]``
 """
@@ -38,6 +40,8 @@ MLP = ["maddpg", "maddpg_l", "maddpg_lstm"]
 # figure -> runs (algo, env, seq_len or None for the entry's own)
 FIGURES: dict[str, list[tuple[str, str, int | None]]] = {
     "4": [(a, "predator-prey", None) for a in ["maddpg", "maddpg_l", "iddpg", "facmac", "maddpg_lstm"]],
+    "5": [(a, "predator-prey", None) for a in ["facmac", "facmac_sim"]],
+    "6": [(a, "predator-prey", None) for a in ["facmac", "facmac_staged"]],
     "8": [(a, e, None) for e in ["spread-3a", "spread-6a", "spread-9a"] for a in MLP],
     "10": [(a, "tunnel", None) for a in MLP],
     "11": [(a, e, None) for e in ["simple-tunnel-3a", "simple-tunnel-6a"] for a in MLP],
@@ -84,6 +88,11 @@ def measure(algo: str, env: str, seq_len: int | None, repeats: int, chunk_second
         warm = chunked_rate(learn, 100, repeats, chunk_seconds)  # still inside learning_starts: random actions
         model.learning_starts = 0  # the buffer holds more than a batch by now
         train = chunked_rate(learn, 10, repeats, chunk_seconds)
+        # FACMAC's staged schedule: `train` was the first stage (no mixer); the second stage trains the mixer too
+        mixer_start = min(max(getattr(model, "mixer_start", 0), WARMUP), TOTAL)
+        if mixer_start > WARMUP:
+            model.mixer_start = 0
+            second = chunked_rate(learn, 10, repeats, chunk_seconds)
         eval_env = make_vec_env(env, seed=1, env_kwargs=env_kwargs)
         episode_steps = env_kwargs.get("max_cycles", 100)
 
@@ -93,7 +102,10 @@ def measure(algo: str, env: str, seq_len: int | None, repeats: int, chunk_second
         evaluation = chunked_rate(evaluate, episode_steps, repeats, chunk_seconds)
         model.env.close()
         eval_env.close()
-    train_s = WARMUP / warm + (TOTAL - WARMUP) / train
+    if mixer_start > WARMUP:
+        train_s = WARMUP / warm + (mixer_start - WARMUP) / train + (TOTAL - mixer_start) / second
+    else:
+        train_s = WARMUP / warm + (TOTAL - WARMUP) / train
     return {
         "algo": algo,
         "env": env,
@@ -101,6 +113,7 @@ def measure(algo: str, env: str, seq_len: int | None, repeats: int, chunk_second
         "batch_size": batch,
         "warmup_steps_per_s": round(warm, 1),
         "train_steps_per_s": round(train, 2),
+        **({"second_stage_train_steps_per_s": round(second, 2), "mixer_start": mixer_start} if mixer_start > WARMUP else {}),
         "eval_steps_per_s": round(evaluation, 1),
         "train_hours": round(train_s / 3600, 2),
         "with_eval_hours": round((train_s + EVAL_STEPS / evaluation) / 3600, 2),

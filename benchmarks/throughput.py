@@ -183,23 +183,39 @@ def time_floor(n_agents: int, obs_dim: int, n: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, nargs="+", default=[3, 6, 9])
-    parser.add_argument("--algos", nargs="+", default=["MADDPG", "MADDPG_L", "IDDPG"])
+    parser.add_argument(
+        "--algos",
+        nargs="+",
+        default=["MADDPG", "MADDPG_L", "IDDPG"],
+        choices=["MADDPG", "MADDPG_L", "IDDPG", "MATD3", "FACMAC", "FACMAC_SIM", "FACMAC_STAGE1"],
+    )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--steps", type=int, default=1000, help="env steps timed per learn() measurement")
     parser.add_argument("--updates", type=int, default=300, help="updates timed per update measurement")
     parser.add_argument("--out", default="benchmarks/results/throughput.jsonl")
     args = parser.parse_args()
     th.set_num_threads(1)
-    algos = {"MADDPG": MADDPG, "MADDPG_L": MADDPG_L, "IDDPG": IDDPG, "MATD3": MATD3, "FACMAC": FACMAC}
+    # name -> (class, arguments); FACMAC's variants: simulated utilities (Fig. 5), the staged schedule's first stage
+    # (local critics, no mixer) and second stage (= FACMAC's update) (Fig. 6)
+    algos = {
+        "MADDPG": (MADDPG, {}),
+        "MADDPG_L": (MADDPG_L, {}),
+        "IDDPG": (IDDPG, {}),
+        "MATD3": (MATD3, {}),
+        "FACMAC": (FACMAC, {}),
+        "FACMAC_SIM": (FACMAC, {"utilities": "simulated"}),
+        "FACMAC_STAGE1": (FACMAC, {"mixer_start": 10**9}),
+    }
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     print(f"torch {th.__version__}, {th.get_num_threads()} thread, {platform.processor() or platform.machine()}")
-    print(f"{'algo':9s} {'N':>2s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} {'ratio':>5s}  profile ms/step")
+    print(f"{'algo':13s} {'N':>2s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} {'ratio':>5s}  profile ms/step")
     for n_agents in args.agents:
         obs_dim = 6 * n_agents
         for name in args.algos:
             rates, updates, floors, profiles = [], [], [], []
             for _ in range(args.repeats):
-                model = build(algos[name], n_agents, warmup=BATCH + 100)
+                algo, kwargs = algos[name]
+                model = build(algo, n_agents, warmup=BATCH + 100, **kwargs)
                 rates.append(time_learn(model, args.steps))
                 # Floor and library update alternate within one repeat, so drift hits both alike.
                 floors.append(time_floor(n_agents, obs_dim, args.updates))
@@ -219,7 +235,7 @@ def main() -> None:
             }
             prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
             print(
-                f"{name:9s} {n_agents:2d} {row['steps_per_s']:8.1f} {row['update_ms']:9.2f} {row['floor_ms']:8.2f}"
+                f"{name:13s} {n_agents:2d} {row['steps_per_s']:8.1f} {row['update_ms']:9.2f} {row['floor_ms']:8.2f}"
                 f" {row['ratio']:5.2f}  {prof}",
                 flush=True,
             )

@@ -7,6 +7,8 @@ Measured (5,000 env steps, 20 evaluation episodes):
 - MATD3, seeds 0-1: -27.4, -28.0 against -43.6 (margin 15-16).
 - FACMAC on the team-reward spread (local_ratio=0, larger returns), seeds 0-1, critic lr 1e-3: -57.7, -49.0
   against random -86.2 (margin 28-37). With the paper's critic lr 1e-2 it diverged (-166 at 5k, -176 at 10k).
+- FACMAC's variants, same setting, seeds 0-1: simulated utilities (Fig. 5) -53.1, -50.2 (margin 33-36); the staged
+  schedule with the mixer from step 2,500 of 5,000 (Fig. 6) -61.7, -60.4 (margin 24.5-25.8).
 """
 
 import numpy as np
@@ -28,8 +30,10 @@ class RandomPolicy:
         (MADDPG, spread, 10.0, {}),
         (MATD3, spread, 8.0, {}),
         (FACMAC, team_spread, 15.0, {"critic_learning_rate": 1e-3}),
+        (FACMAC, team_spread, 15.0, {"critic_learning_rate": 1e-3, "utilities": "simulated"}),
+        (FACMAC, team_spread, 12.0, {"critic_learning_rate": 1e-3, "mixer_start": 2500}),
     ],
-    ids=["MADDPG", "MATD3", "FACMAC"],
+    ids=["MADDPG", "MATD3", "FACMAC", "FACMAC-simulated", "FACMAC-staged"],
 )
 def test_beats_random_on_spread(algo, env_maker, margin, kwargs):
     def env_fn():

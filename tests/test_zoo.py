@@ -18,6 +18,7 @@ import torch as th
 import yaml
 from stable_baselines3.common.monitor import load_results
 
+from sb3_marl import FACMAC
 from sb3_marl.common.env_util import make_vec_env
 from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, register_env
 from sb3_marl.zoo.enjoy import enjoy
@@ -174,7 +175,7 @@ def test_every_algorithm_has_a_file_with_every_paper_scenario():
     entries = set(_entries())
     scenarios = ["predator-prey", "spread-3a", "spread-6a", "spread-9a", "tunnel", "simple-tunnel-3a", "simple-tunnel-6a"]
     for algo in ALGOS:
-        team_only = algo == "facmac"  # FACMAC refuses the individual rewards of simple-tunnel
+        team_only = algo.startswith("facmac")  # FACMAC refuses the individual rewards of simple-tunnel
         expected = [env for env in scenarios if not (team_only and env.startswith("simple-tunnel"))]
         assert {env for name, env in entries if name == algo} == {"default", *expected}
 
@@ -194,6 +195,8 @@ def test_every_hyperparameter_entry_constructs_its_model(algo: str, env: str, tm
     assert model.policy.actor.optimizer.param_groups[0]["lr"] == entry["learning_rate"]
     assert (model.seq_len or 1) == entry.get("seq_len", 1)
     assert type(model.policy) is model.policy_aliases[entry["policy"]]
+    if isinstance(model, FACMAC):  # the paper's FACMAC variants (Figs. 5 and 6) are their files' settings
+        assert (model.utilities, model.mixer_start) == (entry.get("utilities", "direct"), entry.get("mixer_start", 0))
     model.env.close()
 
 

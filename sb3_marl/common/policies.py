@@ -125,9 +125,23 @@ class MultiAgentCritic(AgentNetwork):
                 hidden = self.input_layer(state, self._per_critic(own_actions))
             else:
                 hidden = self.input_layer(None, self._per_critic(th.cat([obs, own_actions], dim=2)))
-        if self.body is not None:
-            hidden = self.body(self.activation(hidden))
-        return hidden.view(self.n_critics, self.n_agents, batch)
+        return self._rest(hidden).view(self.n_critics, self.n_agents, batch)
+
+    def _rest(self, hidden: th.Tensor) -> th.Tensor:
+        """The layers after the first: (groups, batch, first width) -> (groups, batch, 1)."""
+        return self.body(self.activation(hidden)) if self.body is not None else hidden
+
+    def local_values(self, inputs: th.Tensor) -> th.Tensor:
+        """
+        Each critic's value of any observation-action pairs (``critic_input="local"`` only): FACMAC's simulated
+        utilities, where agent a's critic judges every agent's observation and action.
+
+        :param inputs: (n_critics * n_agents, batch, obs_dim + act_dim), the pairs that each critic reads
+        :return: (n_critics * n_agents, batch)
+        """
+        if self.critic_input != "local":
+            raise ValueError(f"local_values reads observation-action pairs: critic_input 'local', not {self.critic_input!r}.")
+        return self._rest(self.input_layer(None, inputs)).squeeze(-1)
 
 
 class MultiAgentPolicy(BasePolicy):

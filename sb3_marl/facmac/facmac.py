@@ -16,6 +16,7 @@ from sb3_marl.facmac.policies import (
     FACMACLstmPolicy,
     FACMACPolicy,
     FACMACTransformerPolicy,
+    FactoredCritic,
     MlpPolicy,
 )
 from sb3_marl.matd3.matd3 import MATD3
@@ -24,6 +25,8 @@ SelfFACMAC = TypeVar("SelfFACMAC", bound="FACMAC")
 
 #: how FACMAC builds the team reward: None (the env's reward must be shared), or from the agents' own rewards
 TEAM_REWARDS = (None, "sum", "mean")
+#: where the other agents' utilities in Q_tot come from (the paper's Fig. 5)
+UTILITIES = ("direct", "simulated")
 
 
 def _individual_reward_error(what: str) -> ValueError:
@@ -47,14 +50,36 @@ class FACMAC(MATD3):
     at some step is refused with a ``ValueError``. With ``team_reward="sum"`` or ``"mean"`` the team reward is
     built from the agents' own rewards at every step (stored for every agent), and any env is accepted.
 
+    The paper's two variants (section "FACMAC", Figs. 5 and 6):
+
+    - ``utilities="simulated"`` (Fig. 5): the paper trains agent by agent, and while agent a is trained the other
+      agents' utilities in Q_tot are simulated with a's own critic, Q_a(o_b, u_b) for every b (all critics share one
+      structure). So each agent has its own Q_tot^a = g(s, Q_a(o_1, u_1), ..., Q_a(o_n, u_n)) and its own TD loss on
+      the team reward (the losses are summed, so each critic gets its own loss's gradient), and actor a follows
+      Q_tot^a with every agent's action from its current policy (eq. 9), the gradient flowing through its own action
+      only. All agents share **one mixer**: the paper has a single mixing network g_psi (eq. 7), "considered a part
+      of the critic network", and names the variants by how the critics' parameters are shared (Fig. 5's "parameter
+      sharing policy"), not the mixer's; the mixer learns from every agent's loss. The n * n utilities are one
+      batched call. ``"direct"`` (the default) takes each agent's utility from its own critic, Q_b(o_b, u_b).
+    - ``mixer_start`` (Fig. 6): before this many env steps the mixer is frozen and unused: each agent's utility is
+      trained alone as a local critic on the team reward, against its own target, and each actor follows its own
+      local critic (eq. 14, as IDDPG). From ``num_timesteps >= mixer_start`` on (checked at every update, so it holds
+      for a model loaded and trained further with ``reset_num_timesteps=False``) the mixer is trained and used and
+      the policy gradient is the centralised one (eq. 15). ``train/facmac_stage`` logs 1 or 2. The paper switches at
+      1,000,000 steps of 2,000,000; 0 (the default) is FACMAC from the start.
+
     The parameters are :class:`~sb3_marl.MATD3`'s, less the ones FACMAC fixes (the utilities read
     ``critic_input="local"``, one per agent, ``policy_delay=1``, no target policy smoothing), plus:
 
+    :param utilities: ``"direct"`` or ``"simulated"`` (see above)
+    :param mixer_start: the env step from which the mixer is trained and used (see above)
     :param team_reward: None (the env's reward is the team's, checked), ``"sum"`` or ``"mean"`` of the agents'
         rewards
     """
 
     policy: FACMACPolicy
+    critic: FactoredCritic
+    critic_target: FactoredCritic
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "LstmPolicy": FACMACLstmPolicy,
@@ -87,11 +112,17 @@ class FACMAC(MATD3):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
+        utilities: str = "direct",
+        mixer_start: int = 0,
         team_reward: str | None = None,
         _init_setup_model: bool = True,
     ):
         if team_reward not in TEAM_REWARDS:
             raise ValueError(f"team_reward must be one of {TEAM_REWARDS}, got {team_reward!r}.")
+        if utilities not in UTILITIES:
+            raise ValueError(f"utilities must be one of {UTILITIES}, got {utilities!r}.")
+        if isinstance(mixer_start, bool) or not isinstance(mixer_start, int) or mixer_start < 0:
+            raise ValueError(f"mixer_start is an env step: an integer >= 0, got {mixer_start!r}.")
         super().__init__(
             policy,
             env,
@@ -124,6 +155,8 @@ class FACMAC(MATD3):
             _init_setup_model=False,
         )
         self.team_reward = team_reward
+        self.utilities = utilities
+        self.mixer_start = mixer_start
         if _init_setup_model:
             self._setup_model()
 
@@ -155,20 +188,54 @@ class FACMAC(MATD3):
                 raise _individual_reward_error(f"the agents received different rewards at one step: {per_copy.tolist()}")
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
+    @property
+    def mixer_in_use(self) -> bool:
+        """Whether the mixer is trained and used now (the staged schedule's second stage, or no schedule)."""
+        return self.num_timesteps >= self.mixer_start
+
+    def _q_tot(self, critic: FactoredCritic, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        :return: what the TD loss fits: Q_tot (batch,) with direct utilities, each agent's Q_tot^a (n_agents, batch)
+            with simulated ones, or in the first stage of the staged schedule the local utilities (n_agents, batch)
+        """
+        if not self.mixer_in_use:
+            return critic.local(obs, state, actions)
+        if self.utilities == "simulated":
+            return critic.simulated(obs, state, actions)
+        return critic(obs, state, actions)
+
     def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
         team_reward = data.rewards[0]  # every agent's entry holds the team reward (checked or built when stored)
         team_done = data.dones.amax(dim=0)
         with th.no_grad():
             next_actions = self._target_actions(data.next_actor_inputs)
-            next_q_tot = self.critic_target(data.next_observations, data.next_states, next_actions)
-            target = team_reward + (1.0 - team_done) * self.gamma * next_q_tot
-        q_tot = self.critic(data.observations, data.states, data.actions)
-        return (q_tot - target).pow(2).mean(), 1
+            next_q = self._q_tot(self.critic_target, data.next_observations, data.next_states, next_actions)
+            target = team_reward + (1.0 - team_done) * self.gamma * next_q
+        q = self._q_tot(self.critic, data.observations, data.states, data.actions)
+        # One TD loss per Q_tot (or per local utility): each gets the gradient of its own mean squared error.
+        losses = (q - target).pow(2).mean(dim=-1)
+        return losses.sum(), losses.numel()
 
     def _actor_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
-        # Eq. 9: all agents' actions from their current policies, judged by the mixed Q_tot.
-        q_tot = self.critic(data.observations, data.states, self.actor(*data.actor_inputs))
-        return -q_tot.mean(), 1
+        actions = self.actor(*data.actor_inputs)
+        if not self.mixer_in_use:
+            # Eq. 14: each actor follows its own local critic.
+            q = self.critic.local(data.observations, data.states, actions)
+        elif self.utilities == "simulated":
+            # Eq. 9 with Q_tot^a: every action from the current policies, a's gradient through its own action only.
+            fixed = actions.detach()
+            own = th.eye(actions.shape[0], dtype=actions.dtype, device=actions.device).view(*actions.shape[:1], -1, 1, 1)
+            joint = fixed.unsqueeze(0) + own * (actions - fixed).unsqueeze(0)  # (n_a, n_b, batch, act): value = actions
+            q = self.critic.simulated(data.observations, data.states, joint)
+        else:
+            # Eq. 9: all agents' actions from their current policies, judged by the mixed Q_tot.
+            q = self.critic(data.observations, data.states, actions)
+        means = q.mean(dim=-1)
+        return -means.sum(), means.numel()
+
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        self.logger.record("train/facmac_stage", 2 if self.mixer_in_use else 1)
+        super().train(gradient_steps, batch_size)
 
     def learn(
         self: SelfFACMAC,

@@ -45,19 +45,23 @@ class MixingNetwork(nn.Module):
 
     def forward(self, agent_qs: th.Tensor, state: th.Tensor) -> th.Tensor:
         """
-        :param agent_qs: (n_agents, batch) the agents' utilities
+        :param agent_qs: (n_agents, batch) the agents' utilities, or (k, n_agents, batch): k sets of utilities of
+            the same states, mixed with the same weights (computed once from the state)
         :param state: (batch, state_dim)
-        :return: Q_tot, (batch,)
+        :return: Q_tot, (batch,), or (k, batch)
         """
         if self.mixer == "vdn":
-            return agent_qs.sum(dim=0)
+            return agent_qs.sum(dim=-2)
+        single = agent_qs.dim() == 2
+        qs = agent_qs.unsqueeze(0) if single else agent_qs  # (k, n_agents, batch)
         batch = state.shape[0]
         w1 = self.hyper_w1(state).view(batch, self.n_agents, self.embed_dim)
         w2 = self.hyper_w2(state).view(batch, self.embed_dim, 1)
         if self.mixer == "monotonic":
             w1, w2 = w1.abs(), w2.abs()
-        hidden = nn.functional.elu(th.bmm(agent_qs.t().unsqueeze(1), w1) + self.hyper_b1(state).unsqueeze(1))
-        return (th.bmm(hidden, w2).view(batch) + self.value(state).view(batch))
+        hidden = nn.functional.elu(th.bmm(qs.permute(2, 0, 1), w1) + self.hyper_b1(state).unsqueeze(1))  # (batch, k, e)
+        q_tot = (th.bmm(hidden, w2).squeeze(2) + self.value(state)).t()  # (k, batch)
+        return q_tot[0] if single else q_tot
 
 
 class FactoredCritic(AgentNetwork):
@@ -93,6 +97,35 @@ class FactoredCritic(AgentNetwork):
         :return: Q_tot, (batch,)
         """
         return self.mixer(self.utilities(obs, state, actions)[0], state)
+
+    def local(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        The utilities alone, each agent's of its own observation and action (the staged schedule's first stage).
+
+        :param obs: (n_agents, batch, obs_dim)
+        :param state: (batch, state_dim)
+        :param actions: (n_agents, batch, act_dim)
+        :return: Q_a(o_a, u_a), (n_agents, batch)
+        """
+        return self.utilities(obs, state, actions)[0]
+
+    def simulated(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        Each agent's own Q_tot^a = g(s, Q_a(o_1, u_1), ..., Q_a(o_n, u_n)): agent a's critic simulates every
+        agent's utility (the paper's Fig. 5), all n * n utilities in one batched call, mixed by the one mixer.
+
+        :param obs: (n_agents, batch, obs_dim)
+        :param state: (batch, state_dim)
+        :param actions: (n_agents, batch, act_dim) the joint action, the same for every a; or (n_a, n_b, batch,
+            act_dim), the joint action that Q_tot^a judges (the actor step lets gradients through a's own entry only)
+        :return: Q_tot^a, (n_agents, batch)
+        """
+        n, batch = obs.shape[:2]
+        if actions.dim() == 3:
+            actions = actions.unsqueeze(0).expand(n, -1, -1, -1)
+        pairs = th.cat([obs.unsqueeze(0).expand(n, -1, -1, -1), actions], dim=3)  # (n_a, n_b, batch, obs + act)
+        utilities = self.utilities.local_values(pairs.reshape(n, n * batch, -1)).view(n, n, batch)
+        return self.mixer(utilities, state)
 
 
 class FACMACPolicy(MultiAgentPolicy):

@@ -22,13 +22,16 @@ if _missing:
 from sb3_marl.zoo.rl_zoo3_compat import HYPERPARAMS_DIR, register_gym_id  # noqa: E402 (needs rl_zoo3)
 
 # rl-zoo names -> classes. The ``maddpg_<actor>`` names are the paper's actor variants: the same class, with the
-# sequence policy and its ``seq_len`` set in their hyperparameter files.
+# sequence policy and its ``seq_len`` set in their hyperparameter files; ``facmac_sim`` and ``facmac_staged`` are
+# FACMAC's variants of Figs. 5 and 6 (``utilities: simulated``, ``mixer_start: 1000000`` in their files).
 ALGOS: dict[str, type[BaseAlgorithm]] = {
     "maddpg": MADDPG,
     "maddpg_l": MADDPG_L,
     "iddpg": IDDPG,
     "matd3": MATD3,
     "facmac": FACMAC,
+    "facmac_sim": FACMAC,
+    "facmac_staged": FACMAC,
     "maddpg_lstm": MADDPG,
     "maddpg_attention": MADDPG,
     "maddpg_transformer": MADDPG,

@@ -70,6 +70,8 @@ HYPERPARAMS_SAMPLER = {
     "iddpg": sample_maddpg_params,
     "matd3": sample_maddpg_params,
     "facmac": sample_maddpg_params,
+    "facmac_sim": sample_maddpg_params,
+    "facmac_staged": sample_maddpg_params,
     "maddpg_lstm": sample_sequence_params,
     "maddpg_attention": sample_sequence_params,
     "maddpg_transformer": sample_sequence_params,
