@@ -84,6 +84,41 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         """Bytes held by the stored arrays."""
         return sum(getattr(self, name).nbytes for name in self.array_names)
 
+    def filled_state(self) -> dict[str, Any]:
+        """
+        The buffer's content, for a training checkpoint: the filled rows of every array only (its size grows with
+        the stored steps, not the capacity), the write position, and what the next step needs.
+
+        :return: ``{"arrays": {name: array}, "pos": ..., "full": ..., ...}``, for :meth:`restore_filled_state`
+        """
+        rows = self.buffer_size if self.full else self.pos
+        return {
+            "arrays": {name: getattr(self, name)[:rows] for name in self.array_names},
+            "pos": self.pos,
+            "full": self.full,
+            "n_copies": self.n_copies,
+            "buffer_size": self.buffer_size,
+            "layout": self.layout,
+        }
+
+    def restore_filled_state(self, state: dict[str, Any]) -> None:
+        """
+        Put back what :meth:`filled_state` returned, into a buffer of the same capacity, copies and agents.
+
+        :param state: the saved state
+        """
+        mine = (self.buffer_size, self.n_copies, self.layout)
+        saved = (state["buffer_size"], state["n_copies"], state["layout"])
+        if saved != mine:
+            raise ValueError(
+                f"The saved replay buffer holds {saved[0]} steps of {saved[1]} copies for {saved[2].describe()}; this "
+                f"one holds {mine[0]} steps of {mine[1]} copies for {mine[2].describe()}."
+            )
+        for name in self.array_names:
+            saved_rows = state["arrays"][name]
+            getattr(self, name)[: len(saved_rows)] = saved_rows
+        self.pos, self.full = state["pos"], state["full"]
+
     def _stored_steps(self) -> tuple[np.ndarray, np.ndarray]:
         """
         :return: the (buffer position, copy) of every stored step, copy by copy, each copy's oldest first
@@ -257,6 +292,13 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
             self.episode_starts[0] = True
             self.episode_starts[1 : len(old_copies)] |= old_copies[1:] != old_copies[:-1]
         self._next_is_start = np.ones(old_copies.shape[1], dtype=bool)
+
+    def filled_state(self) -> dict[str, Any]:
+        return {**super().filled_state(), "next_is_start": self._next_is_start.copy()}
+
+    def restore_filled_state(self, state: dict[str, Any]) -> None:
+        super().restore_filled_state(state)
+        self._next_is_start = state["next_is_start"].copy()
 
     def reset_episodes(self) -> None:
         """The env was reset: the next step of every copy starts an episode."""

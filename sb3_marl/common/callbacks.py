@@ -1,6 +1,7 @@
 """Callbacks for the multi-agent VecEnv: an env-step progress bar and an evaluation callback that counts env episodes."""
 
 import os
+import re
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -134,6 +135,64 @@ class MultiAgentEvalCallback(EvalCallback):
         if self.callback is not None:
             continue_training = continue_training and self._on_event()
         return continue_training
+
+
+class TrainingCheckpointCallback(BaseCallback):
+    """
+    Write a training checkpoint (:meth:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm.save_checkpoint`)
+    every ``save_freq`` env steps, keeping the last ``keep``. Each is written at the start of the rollout after the
+    step count passed a multiple of ``save_freq``: between two iterations of ``learn``, so it holds the last step's
+    update too, and a run resumed from it makes exactly the updates the uninterrupted run makes.
+
+    :param save_freq: env steps between checkpoints
+    :param save_path: the folder; files are ``<name_prefix>_<steps>_steps.ckpt``
+    :param name_prefix: the files' prefix
+    :param keep: how many of the newest checkpoints to keep (older ones are deleted once a new one is written)
+    :param compress: deflate the replay buffer's arrays
+    :param verbose: 1 prints each checkpoint's path
+    """
+
+    model: "MultiAgentOffPolicyAlgorithm"
+
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str,
+        name_prefix: str = "checkpoint",
+        keep: int = 2,
+        compress: bool = False,
+        verbose: int = 0,
+    ):
+        super().__init__(verbose)
+        if save_freq < 1 or keep < 1:
+            raise ValueError(f"save_freq and keep must be at least 1, got {save_freq} and {keep}.")
+        self.save_freq, self.save_path, self.name_prefix = save_freq, save_path, name_prefix
+        self.keep, self.compress = keep, compress
+        self._next = save_freq
+
+    def _init_callback(self) -> None:
+        os.makedirs(self.save_path, exist_ok=True)
+        self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+
+    def checkpoints(self) -> list[str]:
+        """The checkpoints in ``save_path`` with this prefix, oldest first."""
+        pattern = re.compile(rf"{re.escape(self.name_prefix)}_(\d+)_steps\.ckpt$")
+        found = [(int(m.group(1)), name) for name in os.listdir(self.save_path) if (m := pattern.match(name))]
+        return [os.path.join(self.save_path, name) for _, name in sorted(found)]
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps < self._next:
+            return
+        path = os.path.join(self.save_path, f"{self.name_prefix}_{self.num_timesteps}_steps.ckpt")
+        self.model.save_checkpoint(path, compress=self.compress)
+        if self.verbose >= 1:
+            print(f"Saving training checkpoint to {path}")
+        for old in self.checkpoints()[: -self.keep]:
+            os.remove(old)
+        self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+
+    def _on_step(self) -> bool:
+        return True
 
 
 def check_eval_callbacks(callback: BaseCallback) -> None:

@@ -16,6 +16,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_collect_more_steps, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_marl.common import checkpoint
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
 from sb3_marl.common.env_util import make_vec_env
@@ -284,6 +285,32 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         # continues from the saved step with all three. The generator is reseeded from `seed` at load.
         aliases = ["actor", "critic", "actor_target", "critic_target"]
         return [*super()._excluded_save_params(), *aliases, "np_random"]
+
+    def save_checkpoint(self, path: str, compress: bool = False) -> str:
+        """
+        Write a training checkpoint: the model, the filled part of its replay buffer, its env copies and every random
+        generator, atomically (see :mod:`sb3_marl.common.checkpoint`). Resume with :meth:`load_checkpoint`.
+
+        :param path: the file (``.ckpt`` is appended unless it has a suffix)
+        :param compress: deflate the buffer's arrays
+        :return: the path written
+        """
+        return checkpoint.save_checkpoint(self, path, compress)
+
+    @classmethod
+    def load_checkpoint(
+        cls: type[SelfMultiAgentOffPolicyAlgorithm], path: str, env: Any = None, device: th.device | str = "auto"
+    ) -> SelfMultiAgentOffPolicyAlgorithm:
+        """
+        The run of a training checkpoint, to continue with ``learn(total - model.num_timesteps,
+        reset_num_timesteps=False)`` exactly as if it had not stopped (see :func:`sb3_marl.common.checkpoint.load_checkpoint`).
+
+        :param path: the checkpoint's file
+        :param env: None (the saved env copies), or an env of the same agents, spaces and number of copies
+        :param device: the PyTorch device
+        :return: the model
+        """
+        return checkpoint.load_checkpoint(cls, path, env, device)
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         """

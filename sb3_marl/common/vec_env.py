@@ -7,6 +7,8 @@ truncation (``TimeLimit.truncated`` in the infos: bootstrap through it), the glo
 copy, the agents' names and their true (unpadded) observation and action sizes.
 """
 
+import copyreg
+import io
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -16,6 +18,7 @@ import cloudpickle
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import EzPickle
 from pettingzoo import AECEnv, ParallelEnv
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
@@ -294,6 +297,48 @@ class MultiAgentVecEnv(VecEnv):
         self._actions = None
         return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
 
+    #: what :meth:`run_state` holds besides the env copies: everything a step reads or writes
+    _RUN_STATE = ("_obs", "_states", "_ep_returns", "_ep_lengths", "_copy_seeds", "_seeds", "_options")
+
+    def run_state(self) -> bytes:
+        """
+        Everything the next steps depend on, for a training checkpoint: each env copy as it is (its world, its step
+        count, its random generators, a scripted prey's too), pickled, and the VecEnv's own arrays (the current
+        observations and states, the running episode returns and lengths, the seeds of the next resets).
+
+        :return: the state, to pass to :meth:`set_run_state`
+        """
+        try:
+            envs = [_dumps_as_is(env) for env in self.envs]
+        except Exception as error:  # e.g. an open render window
+            raise TypeError(
+                f"The env copies cannot be pickled for a checkpoint ({error}); build them with render_mode=None or "
+                "'rgb_array'."
+            ) from error
+        own = {name: getattr(self, name) for name in self._RUN_STATE}
+        return cloudpickle.dumps({"layout": self.layout, "envs": envs, "own": own, "elapsed": time.time() - self._t_start})
+
+    def set_run_state(self, state: bytes) -> None:
+        """
+        Continue from :meth:`run_state` (of a VecEnv with the same agents, spaces and number of copies): the env
+        copies are replaced by the saved ones. The monitor file, if any, is this VecEnv's own; its episode times go
+        on from the saved run's.
+
+        :param state: what :meth:`run_state` returned
+        """
+        saved = cloudpickle.loads(state)
+        if saved["layout"] != self.layout or len(saved["envs"]) != self.n_copies:
+            raise ValueError(
+                f"The saved env state is of {len(saved['envs'])} copies with {saved['layout'].describe()}; this VecEnv "
+                f"has {self.n_copies} copies with {self.layout.describe()}."
+            )
+        for env in self.envs:
+            env.close()
+        self.envs = [cloudpickle.loads(blob) for blob in saved["envs"]]
+        for name, value in saved["own"].items():
+            setattr(self, name, value)
+        self._t_start = time.time() - saved["elapsed"]
+
     def get_state(self) -> np.ndarray:
         """
         :return: the current global state of every copy, shaped (n_copies, state_dim)
@@ -348,6 +393,46 @@ class MultiAgentVecEnv(VecEnv):
         :return: one answer per slot
         """
         return [_is_wrapped(self.envs[c], wrapper_class) for c in self._copies(indices)]
+
+
+def _set_dict(obj: Any, state: dict[str, Any]) -> None:
+    obj.__dict__.update(state)
+
+
+def _new_surface(size: tuple[int, int]) -> Any:
+    import pygame
+
+    return pygame.Surface(size)
+
+
+def _new_font(path: str, size: float) -> Any:
+    import pygame.freetype
+
+    pygame.freetype.init()
+    return pygame.freetype.Font(path, size)
+
+
+class _AsIsPickler(cloudpickle.Pickler):
+    """
+    Pickles objects with their attributes as they are. gymnasium's ``EzPickle`` (mpe2's envs and PettingZoo's
+    wrappers use it) pickles only the constructor's arguments, so an unpickled env would be a new one, reset.
+    """
+
+    def reducer_override(self, obj: Any) -> Any:
+        # mpe2's envs keep a drawing surface and a font even without rendering: rebuilt from their sizes and file
+        if type(obj).__module__.startswith("pygame") and type(obj).__name__ == "Surface":
+            return _new_surface, (obj.get_size(),)
+        if type(obj).__module__.startswith("pygame") and type(obj).__name__ == "Font":
+            return _new_font, (obj.path, obj.size)
+        if isinstance(obj, EzPickle) and not isinstance(obj, type):
+            return copyreg.__newobj__, (type(obj),), obj.__dict__, None, None, _set_dict  # type: ignore[attr-defined]
+        return super().reducer_override(obj)
+
+
+def _dumps_as_is(obj: Any) -> bytes:
+    file = io.BytesIO()
+    _AsIsPickler(file).dump(obj)
+    return file.getvalue()
 
 
 def _is_wrapped(env: Any, wrapper_class: type) -> bool:

@@ -1,0 +1,105 @@
+"""Training checkpoints: a run killed with SIGKILL and resumed ends bit-identical to the run never interrupted."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+from checkpoint_run import SAVE_FREQ, build
+from conftest import TINY, spread
+
+from sb3_marl import MADDPG
+from sb3_marl.common.callbacks import TrainingCheckpointCallback
+from sb3_marl.envs import make_vec_env
+
+TESTS = Path(__file__).parent
+TOTAL = 300
+
+
+def run_in_a_process(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(TESTS / "checkpoint_run.py"), *args], cwd=TESTS, capture_output=True, text=True)
+
+
+def assert_same_run(model, other) -> None:
+    """Bit-identical parameters, optimizer states, replay buffers and counters."""
+    assert (other.num_timesteps, other._n_updates, other._episode_num) == (model.num_timesteps, model._n_updates, model._episode_num)
+    for key, value in model.policy.state_dict().items():
+        assert th.equal(other.policy.state_dict()[key], value), key
+    for name in ("actor", "critic"):
+        ours, theirs = (getattr(m, name).optimizer.state_dict()["state"] for m in (model, other))
+        assert ours.keys() == theirs.keys()
+        for index, state in ours.items():
+            for key, value in state.items():
+                assert th.equal(theirs[index][key], value), (name, index, key)
+    for name in model.replay_buffer.array_names:
+        np.testing.assert_array_equal(getattr(other.replay_buffer, name), getattr(model.replay_buffer, name), err_msg=name)
+    assert (other.replay_buffer.pos, other.replay_buffer.full) == (model.replay_buffer.pos, model.replay_buffer.full)
+
+
+@pytest.mark.parametrize("n_copies", [1, 2])
+@pytest.mark.parametrize("config", ["maddpg-mlp", "maddpg-lstm", "facmac"])
+def test_killed_run_resumes_bit_identical(tmp_path, config, n_copies):
+    uninterrupted = build(config, n_copies)
+    uninterrupted.learn(TOTAL, callback=TrainingCheckpointCallback(SAVE_FREQ, str(tmp_path / "uninterrupted")))
+
+    # Killed at a random step after the first checkpoint (the seed keeps the test reproducible).
+    kill_at = int(np.random.default_rng([n_copies, len(config)]).integers(SAVE_FREQ + 1, TOTAL))
+    folder = tmp_path / "killed"
+    killed = run_in_a_process(config, str(n_copies), str(TOTAL), str(folder), "--kill-at", str(kill_at))
+    assert killed.returncode == -9, killed.stderr  # SIGKILL
+    latest = TrainingCheckpointCallback(SAVE_FREQ, str(folder)).checkpoints()[-1]
+
+    resumed = type(uninterrupted).load_checkpoint(latest)
+    assert resumed.num_timesteps <= kill_at
+    resumed.learn(TOTAL - resumed.num_timesteps, reset_num_timesteps=False,
+                  callback=TrainingCheckpointCallback(SAVE_FREQ, str(folder)))
+    assert_same_run(uninterrupted, resumed)
+    obs = make_vec_env(spread, n_envs=n_copies, seed=3).reset()
+    np.testing.assert_array_equal(resumed.predict(obs)[0], uninterrupted.predict(obs)[0])
+
+
+def test_a_kill_during_the_write_leaves_the_previous_checkpoint(tmp_path):
+    folder = tmp_path / "run"
+    killed = run_in_a_process("maddpg-mlp", "1", str(TOTAL), str(folder), "--kill-in-write", "2")
+    assert killed.returncode == -9, killed.stderr
+    # The first checkpoint is there and whole; the second's name was never written, only its temporary file.
+    files = sorted(os.listdir(folder))
+    assert files[0] == ".checkpoint_200_steps.ckpt." + files[0].split(".")[-2] + ".tmp" and files[1:] == [
+        "checkpoint_100_steps.ckpt"
+    ]
+    resumed = MADDPG.load_checkpoint(folder / "checkpoint_100_steps.ckpt")
+    resumed.learn(TOTAL - resumed.num_timesteps, reset_num_timesteps=False)
+    uninterrupted = build("maddpg-mlp", 1).learn(TOTAL)
+    assert_same_run(uninterrupted, resumed)
+
+
+def test_keeps_the_last_k_and_grows_with_the_filled_buffer(tmp_path):
+    model = MADDPG("MlpPolicy", make_vec_env(spread, seed=0), seed=0, **TINY)  # capacity 500k joint steps
+    callback = TrainingCheckpointCallback(50, str(tmp_path), keep=2)
+    model.learn(260, callback=callback)
+    names = [Path(path).name for path in callback.checkpoints()]
+    assert names == ["checkpoint_200_steps.ckpt", "checkpoint_250_steps.ckpt"]
+    small, large = (os.path.getsize(path) for path in callback.checkpoints())
+    # 50 more stored steps add their bytes only; the 500k-step capacity (about 480 MB here) is not written
+    per_step = model.replay_buffer.nbytes / model.replay_buffer.buffer_size
+    assert abs((large - small) - 50 * per_step) < 0.2 * 50 * per_step and large < 2_000_000
+
+
+def test_resume_on_a_given_env_and_refusals(tmp_path):
+    model = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), seed=0, **TINY).learn(120)
+    path = model.save_checkpoint(tmp_path / "run")
+    assert path.endswith(".ckpt")
+    # On a new VecEnv of the same agents and copies: its copies are replaced by the saved ones.
+    env = make_vec_env(spread, n_envs=2, seed=42)
+    resumed = MADDPG.load_checkpoint(path, env=env)
+    assert resumed.env is env
+    np.testing.assert_array_equal(env.get_state(), model.env.get_state())
+    with pytest.raises(ValueError, match="2 copies.*this VecEnv has 3 copies"):
+        MADDPG.load_checkpoint(path, env=make_vec_env(spread, n_envs=3))
+    from sb3_marl import FACMAC
+
+    with pytest.raises(TypeError, match="checkpoint of MADDPG; load it with MADDPG.load_checkpoint"):
+        FACMAC.load_checkpoint(path)
