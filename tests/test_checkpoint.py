@@ -25,7 +25,8 @@ def run_in_a_process(*args: str) -> subprocess.CompletedProcess:
 
 def assert_same_run(model, other) -> None:
     """Bit-identical parameters, optimizer states, replay buffers and counters."""
-    assert (other.num_timesteps, other._n_updates, other._episode_num) == (model.num_timesteps, model._n_updates, model._episode_num)
+    counters = ("num_timesteps", "_n_updates", "_episode_num")
+    assert [getattr(other, name) for name in counters] == [getattr(model, name) for name in counters]
     for key, value in model.policy.state_dict().items():
         assert th.equal(other.policy.state_dict()[key], value), key
     for name in ("actor", "critic"):

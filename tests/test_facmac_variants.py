@@ -95,7 +95,7 @@ def test_staged_mixer_is_frozen_until_mixer_start():
     utilities_before = [p.clone() for p in model.critic.utilities.parameters()]
     model.learn(30, reset_num_timesteps=False)
     # The switch is exactly at step 120: the update after that step is the first of the second stage.
-    assert [step for step, in_use in stages if in_use][0] == 120 and (119, False) in stages
+    assert next(step for step, in_use in stages if in_use) == 120 and (119, False) in stages
     assert all(not th.equal(v, initial[k]) for k, v in model.critic.mixer.state_dict().items())
     assert all(not th.equal(a, b) for a, b in zip(utilities_before, model.critic.utilities.parameters(), strict=True))
     assert model.logger.name_to_value["train/facmac_stage"] == 2
