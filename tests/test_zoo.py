@@ -223,13 +223,14 @@ def test_registered_user_env_trains(tmp_path: Path):
 
 
 def test_progress_bar_counts_env_steps(tmp_path: Path):
-    from sb3_marl.common.callbacks import EnvStepProgressBarCallback
+    from sb3_marl.common.callbacks import EnvStepProgressBarCallback, TrainingCheckpointCallback
 
     args = argparse.Namespace(algo="maddpg", env="spread-3a")
     with zoo_patched():
         manager = MultiAgentExperimentManager(args, "maddpg", "spread-3a", str(tmp_path), eval_freq=-1, show_progress=True)
         manager.setup_experiment()
-    assert [type(callback) for callback in manager.callbacks] == [EnvStepProgressBarCallback]
+    # and the paper's 2M-step run gets training checkpoints by default
+    assert [type(callback) for callback in manager.callbacks] == [EnvStepProgressBarCallback, TrainingCheckpointCallback]
 
 
 def test_continue_training_from_a_saved_run(logs: Path, tmp_path: Path):
@@ -287,7 +288,7 @@ def test_every_rl_zoo3_name_we_use_exists():
     assert [name for name in methods if not callable(getattr(ExperimentManager, name, None))] == []
     # Every method we override is in the list, so the list cannot fall behind the code
     overridden = {name for name in vars(rl_zoo3_compat.MultiAgentExperimentManager) if name in vars(ExperimentManager)}
-    assert overridden - {"__init__", "__doc__", "__module__"} <= set(methods)
+    assert {name for name in overridden if not name.startswith("__")} <= set(methods)
     # Instance attributes: set in ExperimentManager.__init__ (read off its source, not a built instance)
     source = inspect.getsource(ExperimentManager.__init__)
     attributes = rl_zoo3_compat.USED_NAMES["ExperimentManager attributes"]

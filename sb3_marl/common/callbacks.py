@@ -50,6 +50,7 @@ class MultiAgentEvalCallback(EvalCallback):
     """
 
     eval_env: MultiAgentVecEnv
+    model: "MultiAgentOffPolicyAlgorithm"
 
     def __init__(
         self,
@@ -82,6 +83,31 @@ class MultiAgentEvalCallback(EvalCallback):
         )
         #: per evaluation, per episode, per agent
         self.evaluations_agent_results: list[list[list[float]]] = []
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        # Evaluate at the run's multiples of eval_freq steps, also when learn continues a run (a resumed one)
+        self.n_calls = self.model.num_timesteps // self.model.n_copies
+
+    def continue_history(self, num_timesteps: int) -> None:
+        """
+        Continue the ``evaluations.npz`` of a run resumed at ``num_timesteps``: its evaluations up to that step are
+        kept (and the best mean return among them), later ones (made after the checkpoint) dropped.
+
+        :param num_timesteps: the step the run resumes from
+        """
+        if self.log_path is None or not os.path.isfile(self.log_path + ".npz"):
+            return
+        with np.load(self.log_path + ".npz") as saved:
+            keep = saved["timesteps"] <= num_timesteps
+            self.evaluations_timesteps = saved["timesteps"][keep].tolist()
+            self.evaluations_results = saved["results"][keep].tolist()
+            self.evaluations_length = saved["ep_lengths"][keep].tolist()
+            if "agent_results" in saved.files:
+                self.evaluations_agent_results = saved["agent_results"][keep].tolist()
+        if self.evaluations_results:
+            self.best_mean_reward = max(float(np.mean(results)) for results in self.evaluations_results)
+            self.last_mean_reward = float(np.mean(self.evaluations_results[-1]))
 
     def _on_step(self) -> bool:
         if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:

@@ -85,6 +85,8 @@ def save_checkpoint(model: "MultiAgentOffPolicyAlgorithm", path: str, compress: 
     state = {
         "format": FORMAT_VERSION,
         "class": type(model).__name__,
+        "num_timesteps": model.num_timesteps,
+        "monitor_rows": model.env.monitor_rows,
         "rng": _rng_states(model),
         "env": model.env.run_state(),
         "buffer": buffer,
@@ -105,6 +107,18 @@ def save_checkpoint(model: "MultiAgentOffPolicyAlgorithm", path: str, compress: 
         if os.path.exists(temporary):
             os.remove(temporary)
     return path
+
+
+def peek_checkpoint(path: str) -> dict[str, Any]:
+    """
+    What a checkpoint is of, without loading it.
+
+    :param path: the checkpoint's file
+    :return: ``{"class": algorithm name, "num_timesteps": ..., "monitor_rows": episodes in the monitor file}``
+    """
+    with zipfile.ZipFile(os.fspath(path)) as archive:
+        state = pickle.loads(archive.read("state.pkl"))
+    return {key: state[key] for key in ("class", "num_timesteps", "monitor_rows")}
 
 
 def load_checkpoint(cls: type[SelfModel], path: str, env: Any = None, device: th.device | str = "auto") -> SelfModel:

@@ -90,6 +90,7 @@ def make_vec_env(
     seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     monitor_dir: str | None = None,
+    monitor_keep_rows: int | None = None,
 ) -> MultiAgentVecEnv:
     """
     The multi-agent VecEnv the algorithms train on: one slot per (env copy, agent), in SuperSuit's order.
@@ -102,6 +103,8 @@ def make_vec_env(
     :param env_kwargs: constructor arguments for an env given by name
     :param monitor_dir: if given, finished episodes are written to ``<monitor_dir>/monitor.csv`` in SB3's
         ``Monitor`` format (team return ``r``, length ``l``, time ``t`` and per-agent ``r_<agent>``)
+    :param monitor_keep_rows: continue ``monitor.csv`` after its first rows instead of starting it anew (a resumed
+        run: the episodes its checkpoint had written)
     :return: the VecEnv
     """
     env_kwargs = dict(env_kwargs or {})
@@ -115,4 +118,6 @@ def make_vec_env(
     elif env_kwargs:
         raise ValueError("env_kwargs apply to an env given by name; got an env object or factory.")
     monitor_file = None if monitor_dir is None else os.path.join(monitor_dir, "monitor.csv")
-    return to_multiagent_vec_env(env, n_envs=n_envs, seed=seed, monitor_file=monitor_file)
+    return to_multiagent_vec_env(
+        env, n_envs=n_envs, seed=seed, monitor_file=monitor_file, monitor_keep_rows=monitor_keep_rows
+    )

@@ -9,6 +9,7 @@ copy, the agents' names and their true (unpadded) observation and action sizes.
 
 import copyreg
 import io
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -157,9 +158,16 @@ class MultiAgentVecEnv(VecEnv):
     :param monitor_file: if given, every finished episode (of any copy) is written to this CSV in SB3's
         ``Monitor`` format (``r``, ``l``, ``t`` and one ``r_<agent>`` column per agent), so SB3's
         ``load_results`` and rl-zoo's ``plot_train`` read it; ``".monitor.csv"`` is appended unless present
+    :param monitor_keep_rows: continue an existing monitor file (a resumed run): keep its first
+        ``monitor_keep_rows`` episodes (those of the run up to its checkpoint), drop any later ones, and append
     """
 
-    def __init__(self, env_fns: Sequence[ParallelEnvFactory], monitor_file: str | None = None):
+    def __init__(
+        self,
+        env_fns: Sequence[ParallelEnvFactory],
+        monitor_file: str | None = None,
+        monitor_keep_rows: int | None = None,
+    ):
         if len(env_fns) == 0:
             raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
         self.envs: list[ParallelEnv] = [_check_parallel_env(fn()) for fn in env_fns]
@@ -188,11 +196,18 @@ class MultiAgentVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         self.render_mode = getattr(first, "render_mode", None)
         self._results_writer: ResultsWriter | None = None
+        #: episodes written to the monitor file
+        self._monitor_rows = 0
         if monitor_file is not None:
             env_id = str(getattr(first, "metadata", {}).get("name", type(first).__name__))
             header: dict[str, float | str] = {"t_start": self._t_start, "env_id": env_id}
             extra_keys = tuple(f"r_{agent}" for agent in self.agents)
-            self._results_writer = ResultsWriter(monitor_file, header=header, extra_keys=extra_keys)
+            append = monitor_keep_rows is not None
+            if monitor_keep_rows is not None:
+                self._monitor_rows = _truncate_monitor(monitor_file, monitor_keep_rows)
+            self._results_writer = ResultsWriter(
+                monitor_file, header=header, extra_keys=extra_keys, override_existing=not append
+            )
 
     # --- helpers -------------------------------------------------------------------------------------
     def _write_obs(self, copy: int, obs: dict[str, np.ndarray]) -> None:
@@ -284,6 +299,7 @@ class MultiAgentVecEnv(VecEnv):
                 if self._results_writer is not None:
                     agent_columns = {f"r_{agent}": value for agent, value in episode["agent_returns"].items()}
                     self._results_writer.write_row({"r": episode["r"], "l": episode["l"], "t": episode["t"], **agent_columns})
+                    self._monitor_rows += 1
                 for a, agent in enumerate(self.agents):
                     slot_info = infos[c * n_agents + a]
                     slot_info["terminal_observation"] = self._obs[c, a].copy()
@@ -298,7 +314,7 @@ class MultiAgentVecEnv(VecEnv):
         return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
 
     #: what :meth:`run_state` holds besides the env copies: everything a step reads or writes
-    _RUN_STATE = ("_obs", "_states", "_ep_returns", "_ep_lengths", "_copy_seeds", "_seeds", "_options")
+    _RUN_STATE = ("_obs", "_states", "_ep_returns", "_ep_lengths", "_copy_seeds", "_seeds", "_options", "_monitor_rows")
 
     def run_state(self) -> bytes:
         """
@@ -338,6 +354,11 @@ class MultiAgentVecEnv(VecEnv):
         for name, value in saved["own"].items():
             setattr(self, name, value)
         self._t_start = time.time() - saved["elapsed"]
+
+    @property
+    def monitor_rows(self) -> int:
+        """Episodes written to the monitor file so far."""
+        return self._monitor_rows
 
     def get_state(self) -> np.ndarray:
         """
@@ -393,6 +414,26 @@ class MultiAgentVecEnv(VecEnv):
         :return: one answer per slot
         """
         return [_is_wrapped(self.envs[c], wrapper_class) for c in self._copies(indices)]
+
+
+def _truncate_monitor(monitor_file: str, rows: int) -> int:
+    """
+    Keep the comment line, the column header and the first ``rows`` episodes of a monitor file.
+
+    :param monitor_file: the file (``monitor.csv`` is appended as ``ResultsWriter`` does)
+    :param rows: how many episodes to keep
+    :return: the number kept
+    """
+    path = monitor_file if monitor_file.endswith("monitor.csv") else monitor_file + ".monitor.csv"
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"There is no monitor file {path} to continue.")
+    with open(path, newline="\n") as file:
+        lines = file.readlines()
+    if len(lines) < 2 + rows:
+        raise ValueError(f"{path} holds {len(lines) - 2} episodes, fewer than the {rows} the checkpoint has written.")
+    with open(path, "w", newline="\n") as file:
+        file.writelines(lines[: 2 + rows])
+    return rows
 
 
 def _set_dict(obj: Any, state: dict[str, Any]) -> None:
@@ -514,7 +555,11 @@ def _returning(env: ParallelEnv) -> ParallelEnvFactory:
 
 
 def to_multiagent_vec_env(
-    env: Any, n_envs: int = 1, seed: int | None = None, monitor_file: str | None = None
+    env: Any,
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor_file: str | None = None,
+    monitor_keep_rows: int | None = None,
 ) -> MultiAgentVecEnv:
     """
     Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
@@ -525,6 +570,7 @@ def to_multiagent_vec_env(
     :param n_envs: number of env copies, for a ParallelEnv or a factory
     :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
         one env object each draw a seed from the OS (copied, they would share the original's random stream)
+    :param monitor_keep_rows: continue the monitor file after its first rows (see :class:`MultiAgentVecEnv`)
     :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
         with a ready :class:`MultiAgentVecEnv`
     :return: the vec env
@@ -541,18 +587,18 @@ def to_multiagent_vec_env(
             raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
         venv = env
     elif (par_envs := _supersuit_parallel_envs(env)) is not None:
-        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file)
+        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file, monitor_keep_rows)
     elif isinstance(env, VecEnv):
         raise TypeError(
             f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
             "one) is needed."
         )
     elif callable(env) and not hasattr(env, "possible_agents"):
-        venv = MultiAgentVecEnv([env] * n_envs, monitor_file)
+        venv = MultiAgentVecEnv([env] * n_envs, monitor_file, monitor_keep_rows)
     else:
         env = _check_parallel_env(env)
         copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
-        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file)
+        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows)
         if seed is None and n_envs > 1:
             # The copies carry the original's random generator state: give each its own stream.
             seed = int(np.random.SeedSequence().generate_state(1)[0])

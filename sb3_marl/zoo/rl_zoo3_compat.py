@@ -11,7 +11,7 @@ import os
 import socket
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, ClassVar, NoReturn, cast
 
 import gymnasium as gym
 import optuna
@@ -20,12 +20,18 @@ import rl_zoo3.train
 from optuna.samplers import BaseSampler
 from rl_zoo3.callbacks import TrialEvalCallback
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import get_latest_run_id
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_marl.common.callbacks import EnvStepProgressBarCallback, MultiAgentEvalCallback
+from sb3_marl.common.callbacks import EnvStepProgressBarCallback, MultiAgentEvalCallback, TrainingCheckpointCallback
+from sb3_marl.common.checkpoint import peek_checkpoint
 from sb3_marl.common.env_util import list_envs, make_vec_env
+from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+#: runs longer than this get a training checkpoint every this many env steps unless --checkpoint-freq says otherwise
+DEFAULT_CHECKPOINT_FREQ = 50_000
 
 
 def _not_a_gym_env(**_: Any) -> NoReturn:
@@ -67,13 +73,92 @@ class MultiAgentExperimentManager(ExperimentManager):
       cases apply (they would look the id up in gymnasium's registry and import env packages);
     - ``_create_sampler``: with a shared ``--storage`` each worker seeds its optuna sampler independently (the same
       ``--seed`` in every worker would make them all propose the same trials);
-    - ``objective``: every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` attribute.
+    - ``objective``: every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` attribute;
+    - ``create_callbacks``, ``_load_pretrained_agent``, ``learn``: training checkpoints and ``--resume`` (below).
+
+    Training checkpoints (:class:`~sb3_marl.common.callbacks.TrainingCheckpointCallback`, the last
+    ``checkpoint_keep`` kept in the run folder) are written every ``checkpoint_freq`` env steps; by default every
+    :data:`DEFAULT_CHECKPOINT_FREQ` steps for runs longer than that, 0 turns them off. With ``resume`` set (``""``:
+    this command's latest run folder; else a run folder), the run continues from its latest checkpoint: the same
+    folder, the same step count and total (``-n``), no second warm-up, ``monitor.csv`` and ``evaluations.npz``
+    continued from the checkpoint's step.
     """
+
+    #: the run options of one ``train`` call (see :func:`with_run_options`)
+    checkpoint_freq: ClassVar[int | None] = None
+    checkpoint_keep: ClassVar[int] = 2
+    resume: ClassVar[str | None] = None
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
         if kwargs.get("config") is None:
             self.config = str(HYPERPARAMS_DIR / f"{self.algo}.yml")
+        self._checkpoint: str | None = None
+        self._resumed: dict[str, Any] = {}
+        if self.resume is not None:
+            self._continue_run(self.resume or os.path.join(self.log_path, f"{self.env_name}_{self._latest_run_id()}"))
+
+    def _latest_run_id(self) -> int:
+        run_id = get_latest_run_id(self.log_path, self.env_name)
+        if run_id == 0:
+            self._no_run(f"there is no run of {self.env_name} in {self.log_path}")
+        return run_id
+
+    def _no_run(self, why: str) -> NoReturn:
+        raise ValueError(f"--resume: {why}. Start the run without --resume, or give the run folder: --resume PATH.")
+
+    def _continue_run(self, folder: str) -> None:
+        checkpoints = TrainingCheckpointCallback(1, folder).checkpoints() if os.path.isdir(folder) else []
+        if not checkpoints:
+            self._no_run(f"{folder} holds no training checkpoint (checkpoint_<steps>_steps.ckpt)")
+        self._checkpoint = checkpoints[-1]
+        self._resumed = peek_checkpoint(self._checkpoint)
+        print(f"Resuming {folder} from {self._checkpoint} (step {self._resumed['num_timesteps']})")
+        self.save_path, self.params_path = folder, os.path.join(folder, self.env_name)
+        # rl_zoo3 then calls _load_pretrained_agent instead of building a new model
+        self.continue_training = True
+
+    def create_callbacks(self) -> None:
+        super().create_callbacks()
+        freq = self.checkpoint_freq
+        if freq is None:
+            freq = DEFAULT_CHECKPOINT_FREQ if self.n_timesteps > DEFAULT_CHECKPOINT_FREQ else 0
+        if freq > 0 and not self.optimize_hyperparameters:
+            self.callbacks.append(TrainingCheckpointCallback(freq, self.save_path, keep=self.checkpoint_keep))
+        if self._checkpoint is not None:
+            for callback in self.callbacks:
+                if isinstance(callback, MultiAgentEvalCallback):
+                    callback.continue_history(self._resumed["num_timesteps"])
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
+        if self._checkpoint is None:
+            return super()._load_pretrained_agent(hyperparams, env)
+        # rl_zoo3's own table, which `patched` sets to ours
+        algo = cast(type[MultiAgentOffPolicyAlgorithm], rl_zoo3.exp_manager.ALGOS[self.algo])
+        return algo.load_checkpoint(self._checkpoint, env=env, device=self.device)
+
+    def learn(self, model: BaseAlgorithm) -> None:
+        if self._checkpoint is None:
+            return super().learn(model)
+        # The same total (-n): the steps left, continuing the step count (no second warm-up)
+        remaining = self.n_timesteps - model.num_timesteps
+        kwargs: dict[str, Any] = {"reset_num_timesteps": False}
+        if self.log_interval > -1:
+            kwargs["log_interval"] = self.log_interval
+        elif self.log_interval < -1:
+            kwargs["log_interval"] = None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
+        try:
+            if remaining > 0:
+                model.learn(remaining, **kwargs)
+            else:
+                print(f"The run already has {model.num_timesteps} of its {self.n_timesteps} steps.")
+        except KeyboardInterrupt:
+            pass  # as rl_zoo3's: the model is saved
+        finally:
+            if model.env is not None:
+                model.env.close()
 
     @staticmethod
     def _not_a_gym_family(env_id: str) -> bool:
@@ -114,12 +199,21 @@ class MultiAgentExperimentManager(ExperimentManager):
                 "(a wrapper would treat each agent as an env); remove them from the hyperparameter file."
             )
         log_dir = None if eval_env or no_log else self.save_path
+        # A resumed run continues its monitor file after the episodes its checkpoint had written
+        keep_rows = self._resumed.get("monitor_rows") if log_dir is not None else None
         env_kwargs = self.env_kwargs
         # rl_zoo3 keeps the command line's env_kwargs for evaluation even when the file sets some; its private
         # `_eval_env_kwargs_args` (the --eval-env-kwargs given) tells whether the user asked for other ones.
         if eval_env and self._eval_env_kwargs_args is not None:
             env_kwargs = self.eval_env_kwargs
-        return make_vec_env(self.env_name.gym_id, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs, monitor_dir=log_dir)
+        return make_vec_env(
+            self.env_name.gym_id,
+            n_envs=n_envs,
+            seed=self.seed,
+            env_kwargs=env_kwargs,
+            monitor_dir=log_dir,
+            monitor_keep_rows=keep_rows,
+        )
 
     def _create_sampler(self, sampler_method: str) -> BaseSampler:
         if self.storage is None:
@@ -155,15 +249,37 @@ USED_NAMES: dict[str, list[str]] = {
     "rl_zoo3.exp_manager": ["ALGOS", "HYPERPARAMS_SAMPLER", "HYPERPARAMS_CONVERTER", "EvalCallback",
                             "TrialEvalCallback", "ProgressBarCallback", "ExperimentManager"],
     "ExperimentManager methods": ["create_envs", "_preprocess_schedules", "is_atari", "is_minigrid", "is_bullet",
-                                  "is_robotics_env", "is_panda_gym", "_create_sampler", "objective"],
+                                  "is_robotics_env", "is_panda_gym", "_create_sampler", "objective", "create_callbacks",
+                                  "_load_pretrained_agent", "learn"],
     "ExperimentManager attributes": ["config", "algo", "vec_env_class", "normalize", "frame_stack", "env_wrapper",
-                                     "vec_env_wrapper", "save_path", "env_kwargs", "eval_env_kwargs",
-                                     "_eval_env_kwargs_args", "env_name", "seed", "storage", "args"],
+                                     "vec_env_wrapper", "save_path", "params_path", "log_path", "env_kwargs",
+                                     "eval_env_kwargs", "_eval_env_kwargs_args", "env_name", "seed", "storage", "args",
+                                     "continue_training", "callbacks", "n_timesteps", "log_interval",
+                                     "optimize_hyperparameters", "device"],
 }
 
 
+def with_run_options(
+    resume: str | None = None, checkpoint_freq: int | None = None, checkpoint_keep: int = 2
+) -> type[MultiAgentExperimentManager]:
+    """
+    The experiment manager of one ``train`` call, with its run options (see :class:`MultiAgentExperimentManager`).
+
+    :param resume: None (a new run), ``""`` (continue this command's latest run) or a run folder
+    :param checkpoint_freq: env steps between training checkpoints (None: the default, 0: none)
+    :param checkpoint_keep: how many checkpoints to keep
+    """
+    options = {"resume": resume, "checkpoint_freq": checkpoint_freq, "checkpoint_keep": checkpoint_keep}
+    return type(MultiAgentExperimentManager.__name__, (MultiAgentExperimentManager,), options)
+
+
 @contextlib.contextmanager
-def patched(algos: dict[str, Any], samplers: dict[str, Any], converters: dict[str, Any]) -> Iterator[None]:
+def patched(
+    algos: dict[str, Any],
+    samplers: dict[str, Any],
+    converters: dict[str, Any],
+    manager: type[MultiAgentExperimentManager] = MultiAgentExperimentManager,
+) -> Iterator[None]:
     """
     Within the block, rl_zoo3 sees our algorithms, optuna samplers, experiment manager and callbacks (:data:`PATCHES`),
     and every registered env name is in gymnasium's registry; rl_zoo3's names are restored after.
@@ -171,12 +287,13 @@ def patched(algos: dict[str, Any], samplers: dict[str, Any], converters: dict[st
     :param algos: rl-zoo algorithm names -> classes
     :param samplers: algorithm names -> optuna samplers
     :param converters: algorithm names -> trial parameter converters
+    :param manager: the experiment manager class (:func:`with_run_options`)
     """
     for env_id in list_envs():
         register_gym_id(env_id)
     values = {
         (rl_zoo3.train, "ALGOS"): algos,
-        (rl_zoo3.train, "ExperimentManager"): MultiAgentExperimentManager,
+        (rl_zoo3.train, "ExperimentManager"): manager,
         (rl_zoo3.exp_manager, "ALGOS"): algos,
         (rl_zoo3.exp_manager, "HYPERPARAMS_SAMPLER"): samplers,
         (rl_zoo3.exp_manager, "HYPERPARAMS_CONVERTER"): converters,

@@ -2,9 +2,16 @@
 
 Takes rl_zoo3's command line (``--algo``, ``--env``, ``-n``, ``--seed``, ``-f``, ``--eval-freq``, ``--save-freq``,
 ``-params``, ``-tb``, ``-P``, ``-optimize``, ``--storage``, ...) and writes its log layout
-(``<log folder>/<algo>/<env>_<n>/``).
+(``<log folder>/<algo>/<env>_<n>/``). Three flags of its own, taken out before rl_zoo3 reads the rest:
+
+- ``--resume [PATH]``: continue the latest run of the same command (its log folder, algorithm and env), or the
+  run folder PATH, from its latest training checkpoint, to the same ``-n`` total;
+- ``--checkpoint-freq N``: a training checkpoint every N env steps (default: every 50,000 for runs longer than
+  that; 0: none);
+- ``--checkpoint-keep K``: keep the last K checkpoints (default 2).
 """
 
+import argparse
 import contextlib
 import sys
 from collections.abc import Iterator
@@ -13,14 +20,32 @@ import rl_zoo3.train
 
 from sb3_marl.zoo import ALGOS
 from sb3_marl.zoo.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
-from sb3_marl.zoo.rl_zoo3_compat import patched
+from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager, patched, with_run_options
 
 
 @contextlib.contextmanager
-def zoo_patched() -> Iterator[None]:
-    """Within the block, rl_zoo3 trains our algorithms on our envs (see :func:`~sb3_marl.zoo.rl_zoo3_compat.patched`)."""
-    with patched(ALGOS, HYPERPARAMS_SAMPLER, HYPERPARAMS_CONVERTER):
+def zoo_patched(manager: type[MultiAgentExperimentManager] = MultiAgentExperimentManager) -> Iterator[None]:
+    """
+    Within the block, rl_zoo3 trains our algorithms on our envs (see :func:`~sb3_marl.zoo.rl_zoo3_compat.patched`).
+
+    :param manager: the experiment manager (:func:`~sb3_marl.zoo.rl_zoo3_compat.with_run_options`)
+    """
+    with patched(ALGOS, HYPERPARAMS_SAMPLER, HYPERPARAMS_CONVERTER, manager):
         yield
+
+
+def _run_options(argv: list[str]) -> tuple[type[MultiAgentExperimentManager], list[str]]:
+    """Our flags out of the command line: the manager that carries them, and the rest for rl_zoo3."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--resume", nargs="?", const="", default=None, metavar="PATH")
+    parser.add_argument("--checkpoint-freq", type=int, default=None)
+    parser.add_argument("--checkpoint-keep", type=int, default=2)
+    options, rest = parser.parse_known_args(argv)
+    if options.checkpoint_freq is not None and options.checkpoint_freq < 0:
+        parser.error(f"--checkpoint-freq must be >= 0, got {options.checkpoint_freq}")
+    if options.checkpoint_keep < 1:
+        parser.error(f"--checkpoint-keep must be >= 1, got {options.checkpoint_keep}")
+    return with_run_options(options.resume, options.checkpoint_freq, options.checkpoint_keep), rest
 
 
 def train(argv: list[str] | None = None) -> None:
@@ -30,10 +55,10 @@ def train(argv: list[str] | None = None) -> None:
     :param argv: the command line arguments (default: ``sys.argv[1:]``)
     """
     saved_argv = sys.argv
-    if argv is not None:
-        sys.argv = [sys.argv[0], *argv]
+    manager, rest = _run_options(sys.argv[1:] if argv is None else argv)
+    sys.argv = [sys.argv[0], *rest]
     try:
-        with zoo_patched():
+        with zoo_patched(manager):
             rl_zoo3.train.train()
     finally:
         sys.argv = saved_argv
