@@ -6,7 +6,7 @@ from toy_envs import ToyEnv
 
 from sb3_marl import MADDPG
 from sb3_marl.common.vec_env import MultiAgentVecEnv
-from sb3_marl.envs import make_vec_env
+from sb3_marl.envs import make_env, make_vec_env
 
 
 class RecordingVecEnv(MultiAgentVecEnv):
@@ -122,5 +122,31 @@ def test_buffer_stores_what_the_env_returned():
         next_states[t, copy] = infos[0]["terminal_state"]
         assert not np.array_equal(next_obs[t, copy], obs[t + 1, copy])
     np.testing.assert_array_equal(buf.next_observations[:n], next_obs)
-    np.testing.assert_array_equal(buf.states[:n], np.stack(env.states[:n]))
-    np.testing.assert_array_equal(buf.next_states[:n], next_states)
+    # mpe2's state() is the joint observation: not stored, rebuilt from the observations when sampled
+    assert not buf.stores_states and not hasattr(buf, "states")
+    sample = buf._gather(np.arange(n).repeat(2), np.tile([0, 1], n))
+    state_dim = env.layout.state_dim
+    np.testing.assert_array_equal(sample.states.numpy(), np.stack(env.states[:n]).reshape(2 * n, state_dim))
+    np.testing.assert_array_equal(sample.next_states.numpy(), next_states.reshape(2 * n, state_dim))
+
+
+@pytest.mark.parametrize("make", [tag, lambda: make_env("predator-prey")], ids=["mpe2", "scenario"])
+def test_state_is_the_joint_observation_when_the_env_says_so_or_mpe2_builds_it(make):
+    env = make_vec_env(make, seed=0)
+    assert not env.layout.has_state
+    for _ in range(30):  # through an episode end
+        env.step(np.random.default_rng(0).uniform(0, 1, (env.num_envs, env.action_space.shape[0])).astype(np.float32))
+        np.testing.assert_array_equal(env.get_state()[0], np.asarray(env.envs[0].state(), dtype=np.float32).ravel())
+    # a state that is not the joint observation is stored (ToyEnv's: positions and the step count)
+    toy = make_vec_env(ToyEnv, seed=0)
+    assert toy.layout.has_state
+    model = MADDPG("MlpPolicy", toy, **TINY)
+    assert model.replay_buffer.stores_states and model.replay_buffer.states.shape[-1] == 3
+
+
+def test_bytes_per_transition_without_the_duplicated_state():
+    model = MADDPG("MlpPolicy", make_vec_env(tag, seed=0), buffer_size=1000, **TINY)
+    lay = model.agent_layout
+    per_step = model.replay_buffer.nbytes / model.replay_buffer.buffer_size
+    # observations and next observations, actions, rewards, dones, timeouts; no states
+    assert per_step == 4 * lay.n_agents * (2 * lay.max_obs_dim + lay.max_act_dim + 3)

@@ -48,6 +48,6 @@ def test_replay_buffer_round_trip(tmp_path):
     other = algo("MlpPolicy", env, seed=0, **TINY)
     other.load_replay_buffer(tmp_path / "buffer")
     assert other.replay_buffer.size() == model.replay_buffer.size() == 60
-    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts", "states", "next_states"):
+    for name in model.replay_buffer.array_names:
         np.testing.assert_array_equal(getattr(other.replay_buffer, name), getattr(model.replay_buffer, name))
     other.learn(60)  # and it trains from it

@@ -69,6 +69,8 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         self.optimize_memory_usage = False
         self.handle_timeout_termination = handle_timeout_termination
         self.rng = np.random.default_rng()
+        #: the algorithm whose rollouts fill it (FACMAC stores the team reward for every agent)
+        self.filled_by: str | None = None
         shape = (self.buffer_size, n_copies, layout.n_agents)
         self.observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
         self.next_observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
@@ -76,8 +78,18 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         self.rewards = np.zeros(shape, dtype=np.float32)
         self.dones = np.zeros(shape, dtype=np.float32)
         self.timeouts = np.zeros(shape, dtype=np.float32)
-        self.states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
-        self.next_states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
+        # A state that is the joint observation (``layout.has_state`` False) is rebuilt from the observations at
+        # sample time rather than stored twice: 44-48% of the bytes on the paper's scenarios and mpe2's envs.
+        self.stores_states = layout.has_state
+        if self.stores_states:
+            self.states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
+            self.next_states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
+        else:
+            self.array_names = tuple(name for name in self.array_names if name not in ("states", "next_states"))
+            # the positions of the true observation entries in a (n_agents * max_obs_dim) row, in agent order
+            self._state_index = np.concatenate(
+                [a * layout.max_obs_dim + np.arange(dim) for a, dim in enumerate(layout.obs_dims)]
+            )
 
     @property
     def nbytes(self) -> int:
@@ -196,8 +208,9 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         self.actions[pos] = np.asarray(action).reshape(n_copies, n_agents, -1)
         self.rewards[pos] = np.asarray(reward).reshape(n_copies, n_agents)
         self.dones[pos] = np.asarray(done).reshape(n_copies, n_agents)
-        self.states[pos] = state
-        self.next_states[pos] = next_state
+        if self.stores_states:
+            self.states[pos] = state
+            self.next_states[pos] = next_state
         if self.handle_timeout_termination:
             self.timeouts[pos] = np.array([info.get("TimeLimit.truncated", False) for info in infos]).reshape(
                 n_copies, n_agents
@@ -250,13 +263,20 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             return th.as_tensor(np.ascontiguousarray(np.swapaxes(x, 0, 1)), device=self.device)
 
         dones = self.dones[idx] * (1.0 - self.timeouts[idx])
-        observations, next_observations = agent_major(self.observations[idx]), agent_major(self.next_observations[idx])
+        obs, next_obs = self.observations[idx], self.next_observations[idx]  # (batch, n_agents, obs_dim)
+        if self.stores_states:
+            states, next_states = self.states[idx], self.next_states[idx]
+        else:
+            batch = len(batch_inds)
+            states = obs.reshape(batch, -1)[:, self._state_index]
+            next_states = next_obs.reshape(batch, -1)[:, self._state_index]
+        observations, next_observations = agent_major(obs), agent_major(next_obs)
         return MultiAgentReplayBufferSamples(
             observations=observations,
             actions=agent_major(self.actions[idx]),
             next_observations=next_observations,
-            states=th.as_tensor(self.states[idx], device=self.device),
-            next_states=th.as_tensor(self.next_states[idx], device=self.device),
+            states=th.as_tensor(states, device=self.device),
+            next_states=th.as_tensor(next_states, device=self.device),
             dones=agent_major(dones),
             rewards=agent_major(self.rewards[idx]),
             actor_inputs=(observations,),

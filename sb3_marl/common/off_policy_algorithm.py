@@ -12,6 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
 from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_collect_more_steps, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
@@ -113,6 +114,10 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     ):
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}.")
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size is the number of transitions per update: an integer >= 1, got {batch_size!r}.")
+        if isinstance(buffer_size, bool) or not isinstance(buffer_size, int) or buffer_size < 1:
+            raise ValueError(f"buffer_size is the number of joint transitions kept: an integer >= 1, got {buffer_size!r}.")
         if noise_rate < 0.0:
             raise ValueError(f"noise_rate must be non-negative, got {noise_rate}.")
         if isinstance(env, str):
@@ -227,6 +232,13 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     # --- model -----------------------------------------------------------------------------------------
     def _setup_model(self) -> None:
+        # A file saved by another algorithm (e.g. MADDPG's, loaded with FACMAC.load) builds other networks
+        saved_by = getattr(self, "saved_by", None)
+        if saved_by is not None and saved_by not in {cls.__name__ for cls in type(self).__mro__}:
+            raise TypeError(
+                f"This model was saved by {saved_by}; load it with {saved_by}.load, not {type(self).__name__}.load."
+            )
+        self.saved_by = type(self).__name__
         self._setup_lr_schedule()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         self.set_random_seed(self.seed)
@@ -248,6 +260,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 **self.replay_buffer_kwargs,
             )
         self.replay_buffer.rng = self.np_random
+        self.replay_buffer.filled_by = type(self).__name__
         reserved = sorted({"layout", "critic_lr_schedule", *self._policy_arguments()} & set(self.policy_kwargs))
         if reserved:
             raise ValueError(
@@ -319,8 +332,30 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         :param path: the buffer's file
         :param truncate_last_traj: unused (for HER buffers in SB3)
         """
-        super().load_replay_buffer(path, truncate_last_traj)
-        self.replay_buffer.rng = self.np_random
+        buffer = load_from_pkl(path, self.verbose)
+        self._check_replay_buffer(buffer, path)
+        buffer.device = self.device
+        buffer.rng = self.np_random
+        self.replay_buffer = buffer
+
+    def _check_replay_buffer(self, buffer: Any, path: Any) -> None:
+        """Refuse a buffer that this model would misread (SB3 only checks that it is a replay buffer)."""
+        expected = self.replay_buffer
+        if not isinstance(buffer, MultiAgentReplayBuffer):
+            raise TypeError(f"{path} holds a {type(buffer).__name__}, not a MultiAgentReplayBuffer.")
+        problems = []
+        if type(buffer) is not type(expected):
+            problems.append(f"it is a {type(buffer).__name__}, this model uses a {type(expected).__name__}")
+        if buffer.layout != expected.layout:
+            problems.append(f"it holds {buffer.layout.describe()}, this model has {expected.layout.describe()}")
+        if buffer.n_copies != expected.n_copies:
+            problems.append(f"it holds {buffer.n_copies} env copies, this model's env has {expected.n_copies}")
+        if getattr(buffer, "seq_len", None) != getattr(expected, "seq_len", None):
+            problems.append(f"its windows are {getattr(buffer, 'seq_len', None)} steps, this model's {self.seq_len}")
+        if getattr(buffer, "filled_by", None) not in (None, type(self).__name__):
+            problems.append(f"it was filled by {buffer.filled_by}, this model is {type(self).__name__}")
+        if problems:
+            raise ValueError(f"The replay buffer {path} does not fit this model: {'; '.join(problems)}.")
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Actor and critic follow their own schedules (``learning_rate`` and ``critic_learning_rate``)."""

@@ -368,9 +368,14 @@ class MultiAgentPolicy(BasePolicy):
             if missing:
                 raise ValueError(f"The observation dict lacks agents {missing}; it needs one entry per agent {lay.agents}.")
             padded = np.zeros((1, lay.n_agents, lay.max_obs_dim), dtype=np.float32)
-            for a, agent in enumerate(lay.agents):
+            for a, (agent, dim) in enumerate(zip(lay.agents, lay.obs_dims, strict=True)):
                 value = np.asarray(observation[agent], dtype=np.float32).ravel()
-                padded[0, a, : value.shape[0]] = value
+                if value.shape[0] != dim:
+                    raise ValueError(
+                        f"The observation of agent {agent!r} has {value.shape[0]} entries; its observation space has "
+                        f"{dim}. Pass the observations the env returns."
+                    )
+                padded[0, a, :dim] = value
             scaled, state = self.scaled_actions(padded, state, episode_start)
             actions = self.unscale_action(scaled)[0]
             per_agent = zip(lay.agents, lay.act_dims, strict=True)

@@ -42,7 +42,9 @@ class AgentLayout:
     :param act_low: lower action bound of each agent, one tuple of ``act_dims[a]`` floats per agent
     :param act_high: upper action bound of each agent
     :param state_dim: size of the global state
-    :param has_state: whether the state is the env's ``state()`` (else: the joint observation)
+    :param has_state: whether the state is the env's ``state()``, stored beside the observations; False where the
+        env has none, or its ``state()`` is exactly the joint observation (the concatenated true observations, in
+        agent order), which the buffer then rebuilds from the stored observations instead of storing it twice
     """
 
     agents: tuple[str, ...]
@@ -92,11 +94,12 @@ class AgentLayout:
         )
 
     @classmethod
-    def from_env(cls, env: ParallelEnv) -> "AgentLayout":
+    def from_env(cls, env: ParallelEnv, observations: dict[str, Any] | None = None) -> "AgentLayout":
         """
         Read the layout off a parallel env (reset it first: some envs build their spaces lazily).
 
         :param env: a PettingZoo parallel env, already reset
+        :param observations: what its reset returned (to tell whether its state is the joint observation)
         :return: the layout
         """
         agents = tuple(env.possible_agents)
@@ -127,9 +130,25 @@ class AgentLayout:
             act_low.append(tuple(float(x) for x in act_space.low))
             act_high.append(tuple(float(x) for x in act_space.high))
         state = _env_state(env)
-        has_state = state is not None
+        has_state = state is not None and not _state_is_joint_observation(env, state, observations)
         state_dim = int(np.prod(state.shape)) if state is not None else int(sum(obs_dims))
         return cls(agents, tuple(obs_dims), tuple(act_dims), tuple(act_low), tuple(act_high), state_dim, has_state)
+
+
+def _state_is_joint_observation(env: ParallelEnv, state: np.ndarray, observations: dict[str, Any] | None) -> bool:
+    """
+    Whether ``env.state()`` is exactly the concatenation of the agents' observations: as the env declares it
+    (``state_is_joint_observation``, e.g. the paper's scenarios), or, for mpe2's envs (whose ``state()`` is built so),
+    as the first observations show.
+    """
+    unwrapped = getattr(env, "unwrapped", env)
+    declared = getattr(unwrapped, "state_is_joint_observation", None)
+    if declared is not None:
+        return bool(declared)
+    if not type(unwrapped).__module__.startswith("mpe2") or observations is None:
+        return False
+    joint = [np.asarray(observations[agent], dtype=np.float32).ravel() for agent in env.possible_agents]
+    return bool(np.array_equal(np.concatenate(joint), state))
 
 
 def _env_state(env: ParallelEnv) -> np.ndarray | None:
@@ -172,11 +191,9 @@ class MultiAgentVecEnv(VecEnv):
             raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
         self.envs: list[ParallelEnv] = [_check_parallel_env(fn()) for fn in env_fns]
         first = self.envs[0]
-        first.reset()
-        self.layout = AgentLayout.from_env(first)
+        self.layout = AgentLayout.from_env(first, first.reset()[0])
         for i, env in enumerate(self.envs[1:], start=1):
-            env.reset()
-            other = AgentLayout.from_env(env)
+            other = AgentLayout.from_env(env, env.reset()[0])
             if other != self.layout:
                 raise ValueError(f"Env copy {i} has {other.describe()}, but copy 0 has {self.layout.describe()}.")
         lay = self.layout
@@ -524,6 +541,8 @@ def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
     The parallel envs inside a vec env built with SuperSuit's ``pettingzoo_env_to_vec_env_v1`` (and optionally
     ``concat_vec_envs_v1(..., base_class="stable_baselines3")``), or None if ``venv`` is not one.
     """
+    if hasattr(venv, "possible_agents"):
+        return None  # a SuperSuit wrapper of a ParallelEnv (e.g. `black_death_v3(env)`) is a ParallelEnv itself
     inner = venv
     if type(inner).__module__.startswith("supersuit") and type(inner).__name__ == "SB3VecEnvWrapper":
         inner = inner.venv

@@ -17,6 +17,7 @@ import gymnasium as gym
 import optuna
 import rl_zoo3.exp_manager
 import rl_zoo3.train
+import rl_zoo3.utils
 from optuna.samplers import BaseSampler
 from rl_zoo3.callbacks import TrialEvalCallback
 from rl_zoo3.exp_manager import ExperimentManager
@@ -245,7 +246,7 @@ PATCHES: list[tuple[Any, str, str]] = [
 
 #: every rl_zoo3 name this module relies on: module attributes, then ExperimentManager's methods and attributes
 USED_NAMES: dict[str, list[str]] = {
-    "rl_zoo3.train": ["ALGOS", "ExperimentManager", "train"],
+    "rl_zoo3.train": ["ALGOS", "ExperimentManager", "train", "StoreDict"],
     "rl_zoo3.exp_manager": ["ALGOS", "HYPERPARAMS_SAMPLER", "HYPERPARAMS_CONVERTER", "EvalCallback",
                             "TrialEvalCallback", "ProgressBarCallback", "ExperimentManager"],
     "ExperimentManager methods": ["create_envs", "_preprocess_schedules", "is_atari", "is_minigrid", "is_bullet",
@@ -309,3 +310,33 @@ def patched(
     finally:
         for module, name, value in saved:
             setattr(module, name, value)
+
+
+#: rl_zoo3's command-line options whose values are ``key:value`` pairs evaluated as Python (its ``StoreDict``)
+DICT_OPTIONS = ("-params", "--hyperparams", "--env-kwargs", "--eval-env-kwargs")
+
+
+def check_dict_arguments(argv: list[str]) -> None:
+    """
+    Evaluate the ``key:value`` arguments of :data:`DICT_OPTIONS` as rl_zoo3's ``StoreDict`` will (``eval`` in
+    ``rl_zoo3.utils``'s namespace), and raise a ``ValueError`` naming the one that fails: rl_zoo3 raises the bare
+    ``SyntaxError`` or ``NameError``, without saying which parameter it was.
+
+    :param argv: the command line
+    """
+    option = None
+    for arg in argv:
+        if arg.startswith("-") and not arg[1:2].isdigit():
+            option = arg if arg in DICT_OPTIONS else None
+            continue
+        if option is None:
+            continue
+        key, _, value = arg.partition(":")
+        try:
+            eval(value, dict(vars(rl_zoo3.utils)))  # what StoreDict does with it
+        except Exception as error:
+            raise ValueError(
+                f"{option} {arg}: the value of {key!r} is not a Python expression rl_zoo3 can evaluate "
+                f"({type(error).__name__}: {error}). Give key:value with a Python value; strings need inner quotes, "
+                "e.g. -params policy:\"'LstmPolicy'\" seq_len:5."
+            ) from error

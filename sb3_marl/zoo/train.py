@@ -9,6 +9,8 @@ Takes rl_zoo3's command line (``--algo``, ``--env``, ``-n``, ``--seed``, ``-f``,
 - ``--checkpoint-freq N``: a training checkpoint every N env steps (default: every 50,000 for runs longer than
   that; 0: none);
 - ``--checkpoint-keep K``: keep the last K checkpoints (default 2).
+
+Unlike rl_zoo3's, ``--num-threads`` defaults to 1 (one torch thread per run).
 """
 
 import argparse
@@ -20,7 +22,7 @@ import rl_zoo3.train
 
 from sb3_marl.zoo import ALGOS
 from sb3_marl.zoo.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
-from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager, patched, with_run_options
+from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager, check_dict_arguments, patched, with_run_options
 
 
 @contextlib.contextmanager
@@ -41,10 +43,16 @@ def _run_options(argv: list[str]) -> tuple[type[MultiAgentExperimentManager], li
     parser.add_argument("--checkpoint-freq", type=int, default=None)
     parser.add_argument("--checkpoint-keep", type=int, default=2)
     options, rest = parser.parse_known_args(argv)
+    check_dict_arguments(rest)
     if options.checkpoint_freq is not None and options.checkpoint_freq < 0:
         parser.error(f"--checkpoint-freq must be >= 0, got {options.checkpoint_freq}")
     if options.checkpoint_keep < 1:
         parser.error(f"--checkpoint-keep must be >= 1, got {options.checkpoint_keep}")
+    if not any(arg == "--num-threads" or arg.startswith("--num-threads=") for arg in rest):
+        # One torch thread per run: the update's small matrix products gain little from more, and two runs side by
+        # side on two cores, each with torch's default of one thread per core, trained 65x slower (3.3 env steps/s
+        # instead of 214) from oversubscription.
+        rest = [*rest, "--num-threads", "1"]
     return with_run_options(options.resume, options.checkpoint_freq, options.checkpoint_keep), rest
 
 

@@ -284,6 +284,9 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
+    #: ``state()`` is the joint observation: the VecEnv need not store it beside the observations
+    state_is_joint_observation = True
+
     def state(self) -> np.ndarray:
         """The global state: all learning agents' observations, concatenated in agent order."""
         return np.concatenate([self.scenario.observation(agent, self.world) for agent in self._learners]).astype(np.float32)
