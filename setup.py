@@ -29,7 +29,11 @@ setup(
     ],
     extras_require={
         # The tests cover the rl-zoo workflow and its plots, so they need both extras
-        "tests": ["pytest", "pytest-timeout", "ruff", "mypy>=2.4,<3", "tensorboard", "tqdm", "rich", *ZOO, *PLOTS],
+        # box2d and pymunk give pettingzoo's sisl envs, for the multiwalker test (pettingzoo[sisl] pulls box2d-py,
+        # which does not build everywhere)
+        "tests": [
+            "pytest", "pytest-timeout", "ruff", "mypy>=2.4,<3", "tensorboard", "tqdm", "rich", "box2d", "pymunk", *ZOO, *PLOTS
+        ],
         "zoo": ZOO,
         "plots": PLOTS,
         "extra": ["tensorboard", "tqdm", "rich"],

@@ -170,6 +170,31 @@ class FloorMADDPG:
                 th._foreach_lerp_(dst, src, tau)
 
 
+def guard_cost(n_agents: int, repeats: int, steps: int = 2000) -> None:
+    """Env steps/s of the VecEnv with its non-finite checks on and off, interleaved; prints the median ratio."""
+    rng = np.random.default_rng(0)
+    rates: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(repeats):
+        for check in (True, False):
+            env = make_vec_env(
+                lambda: simple_spread_v4.parallel_env(N=n_agents, max_cycles=100, continuous_actions=True),
+                seed=0,
+                check_finite=check,
+            )
+            env.reset()
+            actions = rng.uniform(0, 1, (steps, env.num_envs, 5)).astype(np.float32)
+            start = time.perf_counter()
+            for t in range(steps):
+                env.step(actions[t])
+            rates[check].append(steps / (time.perf_counter() - start))
+    ratio = statistics.median(off / on for on, off in zip(rates[True], rates[False], strict=True))
+    print(
+        f"N={n_agents}: env steps/s checked {statistics.median(rates[True]):.0f}, unchecked "
+        f"{statistics.median(rates[False]):.0f}; the checks cost {100 * (ratio - 1):.1f}% of an env step",
+        flush=True,
+    )
+
+
 def time_floor(n_agents: int, obs_dim: int, n: int) -> float:
     floor = FloorMADDPG(n_agents, obs_dim, 5, n_agents * obs_dim)
     for _ in range(20):
@@ -193,8 +218,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000, help="env steps timed per learn() measurement")
     parser.add_argument("--updates", type=int, default=300, help="updates timed per update measurement")
     parser.add_argument("--out", default="benchmarks/results/throughput.jsonl")
+    parser.add_argument("--guard-cost", action="store_true", help="only time the VecEnv's non-finite checks, on vs off")
     args = parser.parse_args()
     th.set_num_threads(1)
+    if args.guard_cost:
+        for n_agents in args.agents:
+            guard_cost(n_agents, args.repeats)
+        return
     # name -> (class, arguments); FACMAC's variants: simulated utilities (Fig. 5), the staged schedule's first stage
     # (local critics, no mixer) and second stage (= FACMAC's update) (Fig. 6)
     algos = {

@@ -1,13 +1,16 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import TINY, spread, tag
+import supersuit as ss
+import torch as th
+from conftest import TINY, spread, tag, team_spread
 from gymnasium import spaces
 from mpe2 import simple_spread_v4
 from toy_envs import ToyEnv
 
 from sb3_marl import MADDPG, MADDPG_L
-from sb3_marl.envs import make_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv
+from sb3_marl.envs import make_env, make_vec_env
 
 
 def test_aec_env():
@@ -85,3 +88,123 @@ def test_bad_observation_shape_to_predict():
     model = MADDPG("MlpPolicy", spread(), **TINY)
     with pytest.raises(ValueError, match="does not fit 3 agents"):
         model.predict(np.zeros((3, 7), np.float32))
+
+
+# --- non-finite values: stopped at the boundary with the copy, agent, step and field named ---------------------
+
+
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("obs", np.nan, r"Env copy 1 returned a non-finite observation for agent 'agent_1' at step 3 of its episode"),
+        ("reward", np.inf, r"Env copy 1 returned a non-finite reward for agent 'agent_1' at step 3 of its episode"),
+        ("state", np.nan, r"Env copy 1 returned a non-finite global state at step 3 of its episode"),
+    ],
+)
+def test_non_finite_env_values(field, value, match):
+    good = lambda: ToyEnv()  # noqa: E731
+    bad = lambda: ToyEnv(bad_at=3, bad_field=field, bad_value=value)  # noqa: E731
+    env = MultiAgentVecEnv([good, bad])
+    model = MADDPG("MlpPolicy", env, **TINY)
+    with pytest.raises(ValueError, match=match + r".*\(step 3 of this VecEnv\).*check_finite=False"):
+        model.learn(20)
+    # the check can be turned off: the NaN then reaches the buffer
+    unchecked = MADDPG("MlpPolicy", MultiAgentVecEnv([good, bad], check_finite=False), **TINY).learn(10)
+    assert unchecked.num_timesteps == 10
+
+
+def test_non_finite_action_and_loss(tmp_path):
+    model = MADDPG("MlpPolicy", spread(), seed=0, **TINY).learn(60)
+    with th.no_grad():
+        next(model.actor.parameters()).fill_(float("nan"))
+    with pytest.raises(ValueError, match=r"Env copy 0, agent 'agent_0', step \d+ of its episode.*action.*not finite"):
+        model.learn(10, reset_num_timesteps=False)
+    # A non-finite loss stops before the update changes anything (inf rewards, the env check off)
+    env = make_vec_env(lambda: ToyEnv(bad_at=2, bad_field="reward", bad_value=np.inf), check_finite=False)
+    model = MADDPG("MlpPolicy", env, seed=0, **{**TINY, "learning_starts": 30})
+    model.learn(30)
+    path = model.save_checkpoint(tmp_path / "before")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    with pytest.raises(FloatingPointError, match=r"critic loss is (inf|nan) at update 1 .*intact.*critic_learning_rate"):
+        model.learn(10, reset_num_timesteps=False)
+    assert all(th.equal(v, before[k]) for k, v in model.policy.state_dict().items())
+    assert MADDPG.load_checkpoint(path).num_timesteps == 30
+
+
+def test_scenarios_refuse_nan_actions():
+    env = make_env("spread-3a")
+    env.reset(seed=0)
+    actions = {agent: np.full(5, np.nan, np.float32) for agent in env.agents}
+    with pytest.raises(ValueError, match="cannot take a NaN or infinite action: agent_0"):
+        env.step(actions)
+
+
+# --- inputs that used to get raw or misleading errors -------------------------------------------------------------
+
+
+def test_black_death_wrapped_env_object_works():
+    model = MADDPG("MlpPolicy", ss.black_death_v3(ToyEnv(leave_at=3)), **TINY).learn(60)
+    # the agent that left stays with zero observations until the episode ends
+    assert model.num_timesteps == 60 and (model.replay_buffer.observations[4:10, 0, 0] == 0).all()
+
+
+def test_multiwalker_with_walkers_that_fall_trains():
+    multiwalker_v10 = pytest.importorskip("pettingzoo.sisl.multiwalker_v10")
+    env = make_vec_env(lambda: multiwalker_v10.parallel_env(), seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, **{**TINY, "learning_starts": 600}).learn(800)
+    # episodes ended by a fall (before the 500-step limit), and training went on past them
+    assert len(model.ep_info_buffer) >= 3 and min(ep["l"] for ep in model.ep_info_buffer) < 500
+    assert model._n_updates == 200 and model.replay_buffer.dones[:800].any()
+
+
+def test_load_replay_buffer_refuses_what_does_not_fit(tmp_path):
+    source = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), seed=0, **TINY).learn(60)
+    source.save_replay_buffer(tmp_path / "buffer")
+    for other, match in [
+        (MADDPG("MlpPolicy", make_vec_env(spread, n_envs=1), **TINY), "holds 2 env copies, this model's env has 1"),
+        (MADDPG("MlpPolicy", make_vec_env(tag, n_envs=2), **TINY), "it holds 3 agents.*this model has 4 agents"),
+        (MADDPG("LstmPolicy", make_vec_env(spread, n_envs=2), seq_len=3, **TINY), "SequenceReplayBuffer"),
+        (MADDPG_L("MlpPolicy", make_vec_env(spread, n_envs=2), **TINY), "filled by MADDPG, this model is MADDPG_L"),
+    ]:
+        buffer = other.replay_buffer
+        with pytest.raises(ValueError, match=match):
+            other.load_replay_buffer(tmp_path / "buffer")
+        assert other.replay_buffer is buffer  # the model keeps its own
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [({"buffer_size": 0}, "buffer_size.*integer >= 1, got 0"), ({"batch_size": 0}, "batch_size.*integer >= 1, got 0")],
+)
+def test_sizes_below_one(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        MADDPG("MlpPolicy", spread(), **kwargs)
+
+
+def test_predict_dict_with_wrong_observation_sizes():
+    model = MADDPG("MlpPolicy", tag(), **TINY)
+    env = tag()
+    obs, _ = env.reset(seed=0)
+    model.predict(obs)  # the right sizes work
+    for size in (15, 17):  # the good agent's observation has 14 entries, the adversaries' 16
+        wrong = {**obs, "adversary_0": np.zeros(size, np.float32)}
+        with pytest.raises(ValueError, match=f"agent 'adversary_0' has {size} entries; its observation space has 16"):
+            model.predict(wrong)
+
+
+def test_loading_another_algorithms_file(tmp_path):
+    from sb3_marl import FACMAC, MATD3
+
+    MADDPG("MlpPolicy", team_spread(), **TINY).save(tmp_path / "maddpg")
+    for algo in (FACMAC, MATD3):
+        with pytest.raises(TypeError, match="saved by MADDPG; load it with MADDPG.load"):
+            algo.load(tmp_path / "maddpg")
+
+
+def test_malformed_zoo_params_name_the_parameter():
+    from sb3_marl.zoo.train import train
+
+    with pytest.raises(ValueError, match=r"-params policy:LstmPolicy: the value of 'policy'.*NameError.*inner quotes"):
+        train(["--algo", "maddpg", "--env", "spread-3a", "-params", "policy:LstmPolicy"])
+    with pytest.raises(ValueError, match=r"-params batch_size:\(32: the value of 'batch_size'.*SyntaxError"):
+        train(["--algo", "maddpg", "--env", "spread-3a", "-params", "batch_size:(32"])

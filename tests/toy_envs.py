@@ -21,6 +21,9 @@ class ToyEnv(ParallelEnv):
     :param act_bounds: ``(low, high)`` of each agent's actions (None: (-1, 1) for every agent)
     :param obs_dims: observation size of each agent, at least 2 (None: 2): ``[position, step, position, ...]``
     :param team_reward: every agent gets the team's reward (minus the mean distance) instead of its own
+    :param bad_at: step at which agent 1's ``bad_field`` ("obs", "reward" or "state") becomes ``bad_value`` (None: never)
+    :param bad_field: which field goes bad
+    :param bad_value: the non-finite value (NaN by default)
 
     Every step records the actions it received, ``{agent: array}``, in ``self.received_actions``.
     """
@@ -38,6 +41,9 @@ class ToyEnv(ParallelEnv):
         act_bounds=None,
         obs_dims=None,
         team_reward=False,
+        bad_at=None,
+        bad_field="obs",
+        bad_value=np.nan,
     ):
         n_agents = len(act_dims) if act_dims is not None else n_agents
         self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
@@ -49,6 +55,7 @@ class ToyEnv(ParallelEnv):
         self._obs_space = obs_space
         self.max_steps, self.leave_at, self.terminate_at = max_steps, leave_at, terminate_at
         self.team_reward = team_reward
+        self.bad_at, self.bad_field, self.bad_value = bad_at, bad_field, bad_value
         self.reward_type = "team" if team_reward else "individual"
         self.received_actions = []
         self.render_mode = None
@@ -91,6 +98,11 @@ class ToyEnv(ParallelEnv):
         if self.team_reward:
             rewards = dict.fromkeys(self.agents, -float(np.abs(self.pos).mean()))
         obs = self._obs()
+        if self.bad_at is not None and self.t == self.bad_at:
+            if self.bad_field == "obs":
+                obs[self.agents[1]][0] = self.bad_value
+            elif self.bad_field == "reward":
+                rewards[self.agents[1]] = self.bad_value
         terminated = self.terminate_at is not None and self.t >= self.terminate_at
         truncs = dict.fromkeys(self.agents, self.t >= self.max_steps)
         terms = dict.fromkeys(self.agents, terminated)
@@ -101,7 +113,10 @@ class ToyEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def state(self):
-        return np.concatenate([self.pos, [self.t]]).astype(np.float32)
+        state = np.concatenate([self.pos, [self.t]]).astype(np.float32)
+        if self.bad_at is not None and self.t == self.bad_at and self.bad_field == "state":
+            state[0] = self.bad_value
+        return state
 
 
 class CueEnv(ParallelEnv):

@@ -91,6 +91,7 @@ def make_vec_env(
     env_kwargs: dict[str, Any] | None = None,
     monitor_dir: str | None = None,
     monitor_keep_rows: int | None = None,
+    check_finite: bool = True,
 ) -> MultiAgentVecEnv:
     """
     The multi-agent VecEnv the algorithms train on: one slot per (env copy, agent), in SuperSuit's order.
@@ -105,6 +106,8 @@ def make_vec_env(
         ``Monitor`` format (team return ``r``, length ``l``, time ``t`` and per-agent ``r_<agent>``)
     :param monitor_keep_rows: continue ``monitor.csv`` after its first rows instead of starting it anew (a resumed
         run: the episodes its checkpoint had written)
+    :param check_finite: stop with an error naming the copy, agent, step and field at a NaN or infinite
+        observation, state, reward or action (1-2.5% of an env step)
     :return: the VecEnv
     """
     env_kwargs = dict(env_kwargs or {})
@@ -119,5 +122,10 @@ def make_vec_env(
         raise ValueError("env_kwargs apply to an env given by name; got an env object or factory.")
     monitor_file = None if monitor_dir is None else os.path.join(monitor_dir, "monitor.csv")
     return to_multiagent_vec_env(
-        env, n_envs=n_envs, seed=seed, monitor_file=monitor_file, monitor_keep_rows=monitor_keep_rows
+        env,
+        n_envs=n_envs,
+        seed=seed,
+        monitor_file=monitor_file,
+        monitor_keep_rows=monitor_keep_rows,
+        check_finite=check_finite,
     )

@@ -13,7 +13,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import cloudpickle
 import gymnasium as gym
@@ -179,6 +179,13 @@ class MultiAgentVecEnv(VecEnv):
         ``load_results`` and rl-zoo's ``plot_train`` read it; ``".monitor.csv"`` is appended unless present
     :param monitor_keep_rows: continue an existing monitor file (a resumed run): keep its first
         ``monitor_keep_rows`` episodes (those of the run up to its checkpoint), drop any later ones, and append
+    :param check_finite: stop with a ``ValueError`` naming the env copy, the agent, the step and the field when an
+        observation, a state or a reward is NaN or infinite, or an action sent to the env is (on by default: it
+        costs 1-2.5% of an mpe2 env step, well under 1% of a training step; ``benchmarks/throughput.py --guard-cost``)
+
+    An env whose ``state()`` fails at an episode's end (e.g. sisl's multiwalker once a walker's body is gone) gets
+    the state before its last step as the terminal state: a terminated episode does not bootstrap from it, and the
+    env's own observations stay exact.
     """
 
     def __init__(
@@ -186,6 +193,7 @@ class MultiAgentVecEnv(VecEnv):
         env_fns: Sequence[ParallelEnvFactory],
         monitor_file: str | None = None,
         monitor_keep_rows: int | None = None,
+        check_finite: bool = True,
     ):
         if len(env_fns) == 0:
             raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
@@ -211,6 +219,9 @@ class MultiAgentVecEnv(VecEnv):
         self._ep_lengths = np.zeros(self.n_copies, dtype=np.int64)
         self._t_start = time.time()
         self._actions: np.ndarray | None = None
+        self.check_finite = check_finite
+        #: steps of this VecEnv (of all copies at once), for the error messages
+        self._n_steps = 0
         self.render_mode = getattr(first, "render_mode", None)
         self._results_writer: ResultsWriter | None = None
         #: episodes written to the monitor file
@@ -246,6 +257,8 @@ class MultiAgentVecEnv(VecEnv):
         self._states[copy] = self._read_state(copy)
         self._ep_returns[copy] = 0.0
         self._ep_lengths[copy] = 0
+        if self.check_finite:
+            self._check_finite(copy, "reset")
 
     # --- VecEnv API ----------------------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -274,6 +287,31 @@ class MultiAgentVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions).reshape(self.n_copies, self.n_agents, -1)
+        if self.check_finite and not np.isfinite(self._actions).all():
+            copy, agent = (int(i) for i in np.argwhere(~np.isfinite(self._actions))[0][:2])
+            self._actions = None
+            raise ValueError(
+                f"Env copy {copy}, agent {self.agents[agent]!r}, step {self._ep_lengths[copy] + 1} of its episode "
+                f"(step {self._n_steps + 1} of this VecEnv): the action sent to the env is not finite. A policy that "
+                "outputs NaN has diverged (see the losses; a lower learning rate usually helps)."
+            )
+
+    def _check_finite(self, copy: int, when: str, rewards: np.ndarray | None = None) -> None:
+        """Raise a ``ValueError`` naming the first non-finite observation, reward or state of ``copy``."""
+        fields = {"observation": self._obs[copy], "reward": rewards}
+        for field, values in fields.items():
+            if values is not None and not np.isfinite(values).all():
+                agent = int(np.argwhere(~np.isfinite(values))[0][0])
+                self._non_finite(copy, when, f"{field} for agent {self.agents[agent]!r}", values[agent])
+        if not np.isfinite(self._states[copy]).all():
+            self._non_finite(copy, when, "global state", self._states[copy])
+
+    def _non_finite(self, copy: int, when: str, field: str, values: np.ndarray) -> NoReturn:
+        step = "at reset" if when == "reset" else f"at step {self._ep_lengths[copy]} of its episode"
+        raise ValueError(
+            f"Env copy {copy} returned a non-finite {field} {step} (step {self._n_steps + 1} of this VecEnv): "
+            f"{values}. The env is at fault; make_vec_env(..., check_finite=False) turns this check off."
+        )
 
     def step(self, actions: np.ndarray) -> MultiAgentStepReturn:
         # VecEnv.step, typed with this VecEnv's return (SB3's allows dict and tuple observations)
@@ -306,7 +344,13 @@ class MultiAgentVecEnv(VecEnv):
                 )
             self._write_obs(c, obs)
             if copy_done:
-                terminal_state = self._read_state(c)
+                try:
+                    terminal_state = self._read_state(c)
+                except Exception:  # an env whose state() fails once its episode is over (see the class docstring)
+                    terminal_state = self._states[c].copy()
+                if self.check_finite:
+                    self._states[c] = terminal_state
+                    self._check_finite(c, "step", rewards[c])
                 episode: dict[str, Any] = {
                     "r": float(self._ep_returns[c].sum()),
                     "l": int(self._ep_lengths[c]),
@@ -327,7 +371,10 @@ class MultiAgentVecEnv(VecEnv):
                 self._reset_copy(c)
             else:
                 self._states[c] = self._read_state(c)
+                if self.check_finite:
+                    self._check_finite(c, "step", rewards[c])
         self._actions = None
+        self._n_steps += 1
         return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
 
     #: what :meth:`run_state` holds besides the env copies: everything a step reads or writes
@@ -579,6 +626,7 @@ def to_multiagent_vec_env(
     seed: int | None = None,
     monitor_file: str | None = None,
     monitor_keep_rows: int | None = None,
+    check_finite: bool = True,
 ) -> MultiAgentVecEnv:
     """
     Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
@@ -590,6 +638,8 @@ def to_multiagent_vec_env(
     :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
         one env object each draw a seed from the OS (copied, they would share the original's random stream)
     :param monitor_keep_rows: continue the monitor file after its first rows (see :class:`MultiAgentVecEnv`)
+    :param check_finite: refuse non-finite observations, states, rewards and actions (see :class:`MultiAgentVecEnv`);
+        a ready :class:`MultiAgentVecEnv` keeps its own setting
     :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
         with a ready :class:`MultiAgentVecEnv`
     :return: the vec env
@@ -606,18 +656,18 @@ def to_multiagent_vec_env(
             raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
         venv = env
     elif (par_envs := _supersuit_parallel_envs(env)) is not None:
-        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file, monitor_keep_rows)
+        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file, monitor_keep_rows, check_finite)
     elif isinstance(env, VecEnv):
         raise TypeError(
             f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
             "one) is needed."
         )
     elif callable(env) and not hasattr(env, "possible_agents"):
-        venv = MultiAgentVecEnv([env] * n_envs, monitor_file, monitor_keep_rows)
+        venv = MultiAgentVecEnv([env] * n_envs, monitor_file, monitor_keep_rows, check_finite)
     else:
         env = _check_parallel_env(env)
         copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
-        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows)
+        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows, check_finite)
         if seed is None and n_envs > 1:
             # The copies carry the original's random generator state: give each its own stream.
             seed = int(np.random.SeedSequence().generate_state(1)[0])

@@ -181,6 +181,15 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
         return -q_policy.mean(dim=1).sum(), q_policy.shape[0]
 
+    def _check_loss(self, name: str, loss: th.Tensor) -> None:
+        """Stop before a non-finite loss overwrites the parameters (and so before any later checkpoint has them)."""
+        if not th.isfinite(loss):
+            raise FloatingPointError(
+                f"The {name} loss is {loss.item()} at update {self._n_updates} (env step {self.num_timesteps}): training "
+                "stopped before this update changed any parameter, so the model and its last checkpoint are intact. "
+                "A diverging critic usually needs a lower critic_learning_rate, or rewards of a smaller scale."
+            )
+
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
@@ -192,6 +201,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             data = self.replay_buffer.sample(batch_size)
 
             critic_loss, n_critic_terms = self._critic_loss(data)
+            self._check_loss("critic", critic_loss)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             self.critic.optimizer.step()
@@ -199,6 +209,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
 
             if self._n_updates % self.policy_delay == 0:
                 actor_loss, n_actor_terms = self._actor_loss(data)
+                self._check_loss("actor", actor_loss)
                 self.actor.optimizer.zero_grad()
                 # Gradients for the actors only: the critics' weight gradients are not needed here.
                 actor_loss.backward(inputs=actor_params)

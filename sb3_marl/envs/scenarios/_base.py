@@ -300,6 +300,8 @@ class ArenaParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             vector = np.asarray(action, dtype=np.float64)
             if vector.shape != (MOVE_DIM,):
                 raise ValueError(f"Action of {agent.name} must have shape ({MOVE_DIM},), got {vector.shape}")
+            if not np.isfinite(vector).all():  # as mpe2's envs refuse them
+                raise ValueError(f"step() cannot take a NaN or infinite action: {agent.name} got {vector}")
             return move_force(np.clip(vector, 0.0, 1.0), accel)
         index = int(action)
         if not 0 <= index < MOVE_DIM:
