@@ -106,38 +106,42 @@ def test_resume_on_a_given_env_and_refusals(tmp_path):
         FACMAC.load_checkpoint(path)
 
 
-ZOO_ARGS = ["--algo", "maddpg", "--env", "spread-3a", "-n", str(TOTAL), "--seed", "0", "--num-threads", "1",
-            "--eval-freq", "150", "--eval-episodes", "2", "--checkpoint-freq", "100",
-            "-params", "learning_starts:50", "batch_size:32", "policy_kwargs:dict(net_arch=[16, 16])",
-            "env_kwargs:dict(max_cycles=25)"]
+ZOO_ARGS = ["--env", "spread-3a", "-n", str(TOTAL), "--seed", "0", "--num-threads", "1", "--eval-freq", "150",
+            "--eval-episodes", "2", "--checkpoint-freq", "100", "-params", "learning_starts:50", "batch_size:32",
+            "policy_kwargs:dict(net_arch=[16, 16])", "env_kwargs:dict(max_cycles=25)"]
 
 
-def test_zoo_run_killed_and_resumed_with_the_same_command(tmp_path):
+@pytest.mark.parametrize("n_copies", [1, 2])
+@pytest.mark.parametrize("algo", ["maddpg", "maddpg_lstm", "facmac"])
+def test_zoo_run_killed_and_resumed_with_the_same_command(tmp_path, algo, n_copies):
     from stable_baselines3.common.monitor import load_results
 
+    from sb3_marl.zoo import ALGOS
     from sb3_marl.zoo.train import train
 
-    train(["-f", str(tmp_path / "uninterrupted"), *ZOO_ARGS])
+    args = ["--algo", algo, *ZOO_ARGS, f"n_envs:{n_copies}"]
+    train(["-f", str(tmp_path / "uninterrupted"), *args])
     env = {**os.environ, "SB3_MARL_KILL_AT": "230", "PYTHONPATH": str(TESTS)}
-    command = [sys.executable, "-m", "sb3_marl.train", "-f", str(tmp_path / "logs"), *ZOO_ARGS]
+    command = [sys.executable, "-m", "sb3_marl.train", "-f", str(tmp_path / "logs"), *args]
     command += ["--gym-packages", "zoo_kill_hook"]
     killed = subprocess.run(command, env=env, capture_output=True, text=True)
     assert killed.returncode == -9, killed.stderr
-    run = tmp_path / "logs" / "maddpg" / "spread-3a_1"
+    run = tmp_path / "logs" / algo / "spread-3a_1"
     assert not (run / "spread-3a.zip").exists() and (run / "checkpoint_200_steps.ckpt").exists()
 
-    train(["-f", str(tmp_path / "logs"), *ZOO_ARGS, "--resume"])  # the same command, --resume added
-    assert sorted(p.name for p in (tmp_path / "logs" / "maddpg").iterdir()) == ["spread-3a_1"]  # no second folder
-    ours = MADDPG.load(run / "spread-3a.zip")
-    theirs = MADDPG.load(tmp_path / "uninterrupted" / "maddpg" / "spread-3a_1" / "spread-3a.zip")
-    assert ours.num_timesteps == theirs.num_timesteps == TOTAL and ours._n_updates == theirs._n_updates == TOTAL - 50
+    train(["-f", str(tmp_path / "logs"), *args, "--resume"])  # the same command, --resume added
+    assert sorted(p.name for p in (tmp_path / "logs" / algo).iterdir()) == ["spread-3a_1"]  # no second folder
+    ours = ALGOS[algo].load(run / "spread-3a.zip")
+    theirs = ALGOS[algo].load(tmp_path / "uninterrupted" / algo / "spread-3a_1" / "spread-3a.zip")
+    assert ours.num_timesteps == theirs.num_timesteps == TOTAL and ours.n_copies == n_copies
+    assert ours._n_updates == theirs._n_updates == (TOTAL - 50) // n_copies  # one warm-up, not two
     for key, value in theirs.get_parameters()["policy"].items():
         assert th.equal(ours.get_parameters()["policy"][key], value), key
     # monitor.csv and evaluations.npz go on from the checkpoint: the same episodes, the same evaluation steps
-    episodes, expected = load_results(str(run)), load_results(str(tmp_path / "uninterrupted" / "maddpg" / "spread-3a_1"))
+    episodes, expected = load_results(str(run)), load_results(str(tmp_path / "uninterrupted" / algo / "spread-3a_1"))
     assert len(episodes) == len(expected) == TOTAL // 25
     np.testing.assert_allclose(episodes["r"].to_numpy(), expected["r"].to_numpy(), rtol=1e-6)
     evaluations = np.load(run / "evaluations.npz")
     assert evaluations["timesteps"].tolist() == [150, 300] and evaluations["results"].shape == (2, 2)
     with pytest.raises(ValueError, match="--resume: there is no run of spread-3a"):
-        train(["-f", str(tmp_path / "empty"), *ZOO_ARGS, "--resume"])
+        train(["-f", str(tmp_path / "empty"), *args, "--resume"])
