@@ -12,11 +12,14 @@ with open("README.md", encoding="utf-8") as file_handler:
 ZOO = ["rl_zoo3>=2.9,<3", "optuna>=3", "pyyaml", "pandas", "imageio", "imageio-ffmpeg"]
 # rl_zoo3's plot_train / all_plots / plot_from_file, and the benchmark plots
 PLOTS = ["matplotlib", "pandas", "seaborn", "scipy", "pytablewriter"]
+# The study engine's statistics: rliable (its repository is archived: pinned), whose arch<8 fails to import
+# with pandas 3
+STUDY = ["rliable==1.2.0", "pandas<3", *ZOO, "matplotlib"]
 
 setup(
     name="sb3_marl",
     packages=find_packages(exclude=("tests", "tests.*", "benchmarks", "examples")),
-    package_data={"sb3_marl": ["py.typed", "version.txt", "zoo/hyperparams/*.yml"]},
+    package_data={"sb3_marl": ["py.typed", "version.txt", "zoo/hyperparams/*.yml", "study/studies/*.yml"]},
     install_requires=[
         # A range, never a pin: SB3 needs torch>=2.8; install the CPU wheel first to avoid a CUDA build.
         "torch>=2.8,<3",
@@ -32,10 +35,12 @@ setup(
         # box2d and pymunk give pettingzoo's sisl envs, for the multiwalker test (pettingzoo[sisl] pulls box2d-py,
         # which does not build everywhere)
         "tests": [
-            "pytest", "pytest-timeout", "ruff", "mypy>=2.4,<3", "tensorboard", "tqdm", "rich", "box2d", "pymunk", *ZOO, *PLOTS
+            "pytest", "pytest-timeout", "ruff", "mypy>=2.4,<3", "tensorboard", "tqdm", "rich", "box2d", "pymunk",
+            *ZOO, *PLOTS, *STUDY,
         ],
         "zoo": ZOO,
         "plots": PLOTS,
+        "study": STUDY,
         "extra": ["tensorboard", "tqdm", "rich"],
     },
     description="Multi-agent off-policy continuous-control RL (MADDPG, MADDPG-L, IDDPG, ...) "

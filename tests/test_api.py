@@ -218,6 +218,7 @@ ALLOWED_IMPORTS = {
     "iddpg": {"common", "matd3", "iddpg"},
     "facmac": {"common", "matd3", "facmac"},
     "zoo": {"", "common", "envs", "zoo", "matd3", "maddpg", "maddpg_l", "iddpg", "facmac"},
+    "study": {"", "common", "envs", "zoo", "study", "matd3", "maddpg", "maddpg_l", "iddpg", "facmac"},
 }
 
 

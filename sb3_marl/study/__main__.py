@@ -1,0 +1,64 @@
+"""``python -m sb3_marl.study {run,status,report} STUDY [options]``.
+
+- ``run``: train every missing run of the study (finished ones are skipped, interrupted ones resume from their
+  checkpoint, failed ones are retried up to ``--max-retries`` times), with ``--workers`` local processes;
+- ``status``: done / running / failed / missing runs, the measured env steps/s, the time left for ``--workers``;
+- ``report``: the verdict table, the figure and the raw results, in the study's folder.
+
+``STUDY`` is a shipped study (``fig4``, ..., see ``--list``) or a study file. ``--seeds``, ``-n`` and
+``--learning-starts`` set a reduced budget; a folder holds the results of one budget (default
+``results/<study>-<n_timesteps>``).
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from sb3_marl.study.report import write_report
+from sb3_marl.study.runner import MAX_RETRIES, run_local, status
+from sb3_marl.study.spec import load_study, shipped_studies
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sb3_marl.study", description=__doc__.splitlines()[0])
+    parser.add_argument("--list", action="store_true", help="list the shipped studies and exit")
+    commands = parser.add_subparsers(dest="command")
+    for name in ("run", "status", "report"):
+        sub = commands.add_parser(name)
+        sub.add_argument("study", help="a shipped study's name or a study file")
+        sub.add_argument("--folder", type=Path, default=None, help="the study's results (default results/<study>-<n>)")
+        sub.add_argument("--seeds", type=int, nargs="+", default=None, help="override the study's seeds")
+        sub.add_argument("-n", "--n-timesteps", type=int, default=None, help="override the env steps per run")
+        sub.add_argument("--learning-starts", type=int, default=None, help="override the random warm-up steps")
+        sub.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
+        sub.add_argument("--max-retries", type=int, default=MAX_RETRIES, help="retries of a failed run")
+        sub.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (report)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.list or args.command is None:
+        print("\n".join(shipped_studies()))
+        return 0
+    study = load_study(args.study).with_budget(args.seeds, args.n_timesteps, args.learning_starts)
+    folder = args.folder or Path("results") / f"{study.name}-{study.n_timesteps}"
+    if args.command == "run":
+        states = run_local(study, folder, args.workers, args.max_retries)
+        failed = sorted(run for run, state in states.items() if state == "failed")
+        print(f"{len(states)} runs: {len(states) - len(failed)} done" + (f", failed: {failed}" if failed else ""))
+        return 1 if failed else 0
+    if args.command == "status":
+        result = status(study, folder, args.workers, args.max_retries)
+        for run, state in result["runs"].items():
+            print(f"{state:8s} {run}")
+        print(json.dumps({key: result[key] for key in ("counts", "steps_per_s", "remaining_hours")}, indent=1))
+        return 0
+    paths = write_report(study, folder, args.reps)
+    print("\n".join(f"{kind}: {path}" for kind, path in paths.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,188 @@
+"""Running a study's cells: each (cell, seed) is one ``python -m sb3_marl.train`` run in the study's folder.
+
+Layout: ``<folder>/study.json`` (the budget the results are of), and per cell and seed the zoo log folder
+``<folder>/<label>/<env>/seed_<seed>/``, whose run is ``<algo>/<env>_1/`` exactly as ``python -m sb3_marl.train``
+writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.running`` (host and pid of the process
+training it), ``.done`` (its wall time) and ``.failures`` (how many times it failed, the last error).
+
+``run`` is idempotent: finished runs are skipped; interrupted ones resume from their latest training checkpoint
+(``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed.
+"""
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sb3_marl.study.spec import Cell, Study
+
+MAX_RETRIES = 2
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run: a cell at one seed, in the study's folder."""
+
+    cell: Cell
+    seed: int
+    folder: Path
+
+    @property
+    def log_folder(self) -> Path:
+        """The zoo's ``-f`` folder of this run."""
+        return self.folder / self.cell.label / self.cell.env / f"seed_{self.seed}"
+
+    @property
+    def run_folder(self) -> Path:
+        """Where the zoo writes the run."""
+        return self.log_folder / self.cell.algo / f"{self.cell.env}_1"
+
+    def marker(self, name: str) -> Path:
+        return self.log_folder / f".{name}"
+
+
+def tasks(study: Study, folder: Path) -> list[Task]:
+    """Every (cell, seed) of the study, cell by cell."""
+    return [Task(cell, seed, folder) for cell in study.cells for seed in study.seeds]
+
+
+def prepare_folder(study: Study, folder: Path) -> None:
+    """Create the study's folder, or check that the results already in it are of the same budget."""
+    folder.mkdir(parents=True, exist_ok=True)
+    manifest = folder / "study.json"
+    budget = {"name": study.name, **study.budget}
+    if manifest.is_file():
+        saved = json.loads(manifest.read_text())
+        if saved != budget:
+            raise ValueError(
+                f"{folder} holds results of {saved}, not of {budget}: a study's folder holds one budget. "
+                "Use another --folder for another budget."
+            )
+    else:
+        manifest.write_text(json.dumps(budget, indent=1) + "\n")
+
+
+def command(study: Study, task: Task, resume: bool) -> list[str]:
+    """The ``python -m sb3_marl.train`` command line of a run."""
+    cell = task.cell
+    params = [f"learning_starts:{study.learning_starts}", *(f"{key}:{value!r}" for key, value in cell.params.items())]
+    argv = [sys.executable, "-m", "sb3_marl.train", "--algo", cell.algo, "--env", cell.env, "--seed", str(task.seed)]
+    argv += ["-n", str(study.n_timesteps), "-f", str(task.log_folder), "--num-threads", "1"]
+    argv += ["--eval-freq", str(study.eval_freq), "--eval-episodes", str(study.eval_episodes)]
+    if study.checkpoint_freq is not None:
+        argv += ["--checkpoint-freq", str(study.checkpoint_freq)]
+    if resume:
+        argv += ["--resume", str(task.run_folder)]
+    return [*argv, "-params", *params]
+
+
+def _read(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def _alive(marker: dict[str, Any] | None) -> bool:
+    if marker is None or marker.get("host") != socket.gethostname():
+        return marker is not None  # another host's run: trust its marker
+    try:
+        os.kill(int(marker["pid"]), 0)
+    except (ProcessLookupError, PermissionError, ValueError):
+        return False
+    return True
+
+
+def task_state(task: Task, max_retries: int = MAX_RETRIES) -> str:
+    """``"done"``, ``"running"``, ``"failed"`` (retries used up) or ``"missing"`` (to run, or to resume)."""
+    if task.marker("done").is_file() and (task.run_folder / f"{task.cell.env}.zip").is_file():
+        return "done"
+    if _alive(_read(task.marker("running"))):
+        return "running"
+    failures = _read(task.marker("failures")) or {"count": 0}
+    return "failed" if failures["count"] > max_retries else "missing"
+
+
+def _has_checkpoint(task: Task) -> bool:
+    return task.run_folder.is_dir() and any(task.run_folder.glob("checkpoint_*_steps.ckpt"))
+
+
+def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
+    """
+    Train one run to its budget: resume it from its checkpoint if it has one, retry it on failure.
+
+    :return: its final state (``"done"`` or ``"failed"``)
+    """
+    task.log_folder.mkdir(parents=True, exist_ok=True)
+    while True:
+        failures = _read(task.marker("failures")) or {"count": 0}
+        if failures["count"] > max_retries:
+            return "failed"
+        resume = _has_checkpoint(task)
+        if not resume and task.run_folder.exists():
+            shutil.rmtree(task.run_folder)  # interrupted before its first checkpoint: start it again
+        start = time.time()
+        with open(task.log_folder / "train.log", "a") as log:
+            log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(command(study, task, resume))}\n")
+            log.flush()
+            process = subprocess.Popen(command(study, task, resume), stdout=log, stderr=subprocess.STDOUT)
+            task.marker("running").write_text(json.dumps({"host": socket.gethostname(), "pid": process.pid}))
+            returncode = process.wait()
+        task.marker("running").unlink(missing_ok=True)
+        if returncode == 0 and (task.run_folder / f"{task.cell.env}.zip").is_file():
+            task.marker("done").write_text(json.dumps({"seconds": time.time() - start, "steps": study.n_timesteps}))
+            return "done"
+        failures = {"count": failures["count"] + 1, "returncode": returncode, "log": str(task.log_folder / "train.log")}
+        task.marker("failures").write_text(json.dumps(failures))
+
+
+def run_local(study: Study, folder: Path, workers: int | None = None, max_retries: int = MAX_RETRIES) -> dict[str, str]:
+    """
+    Run every missing (or interrupted) run of the study with ``workers`` processes (default: one per core), each
+    with one torch thread.
+
+    :return: each run's final state, by ``"<label>/<env>/seed_<seed>"``
+    """
+    prepare_folder(study, folder)
+    pending = [task for task in tasks(study, folder) if task_state(task, max_retries) == "missing"]
+    workers = workers or os.cpu_count() or 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        states = list(pool.map(lambda task: run_task(study, task, max_retries), pending))
+    return {f"{task.cell.key}/seed_{task.seed}": state for task, state in zip(pending, states, strict=True)}
+
+
+def status(study: Study, folder: Path, workers: int | None = None, max_retries: int = MAX_RETRIES) -> dict[str, Any]:
+    """
+    Every run's state, the measured env steps/s of the finished ones, and the time left for ``workers`` processes.
+
+    :return: ``{"runs": {run: state}, "counts": {state: n}, "steps_per_s": {cell: median}, "remaining_hours": h}``
+    """
+    runs: dict[str, str] = {}
+    rates: dict[str, list[float]] = {}
+    for task in tasks(study, folder):
+        state = task_state(task, max_retries)
+        runs[f"{task.cell.key}/seed_{task.seed}"] = state
+        done = _read(task.marker("done"))
+        if state == "done" and done is not None:
+            rates.setdefault(task.cell.key, []).append(done["steps"] / max(done["seconds"], 1e-9))
+    median_rates = {key: sorted(values)[len(values) // 2] for key, values in rates.items()}
+    overall = sorted(median_rates.values())[len(median_rates) // 2] if median_rates else None
+    left = 0.0
+    for task in tasks(study, folder):
+        if runs[f"{task.cell.key}/seed_{task.seed}"] in ("missing", "running"):
+            rate = median_rates.get(task.cell.key, overall)
+            left += study.n_timesteps / rate if rate else float("nan")
+    counts = {state: sum(1 for s in runs.values() if s == state) for state in ("done", "running", "failed", "missing")}
+    return {
+        "runs": runs,
+        "counts": counts,
+        "steps_per_s": median_rates,
+        "remaining_hours": left / 3600 / (workers or os.cpu_count() or 1),
+    }

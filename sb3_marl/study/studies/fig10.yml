@@ -1,0 +1,28 @@
+# Paper Fig. 10: the tunnel (Table 6).
+# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+name: fig10
+description: 'Paper Fig. 10: the tunnel (Table 6).'
+seeds:
+- 0
+- 1
+- 2
+budget:
+  n_timesteps: 2000000
+  learning_starts: 100000
+evaluation:
+  freq: 1000
+  episodes: 10
+cells:
+- algo: maddpg
+  env: tunnel
+- algo: maddpg_l
+  env: tunnel
+- algo: maddpg_lstm
+  env: tunnel
+claims:
+- id: f2-tunnel
+  finding: 2
+  text: The LSTM actor beats MADDPG with few agents
+  x: maddpg_lstm
+  y: maddpg
+  env: tunnel

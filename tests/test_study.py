@@ -1,0 +1,136 @@
+"""The study engine: study files, the local executor (a killed worker's run resumes), statistics, the report."""
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_marl import MADDPG
+from sb3_marl.study import load_study, parse_study, shipped_studies
+from sb3_marl.study.__main__ import main
+from sb3_marl.study.report import write_report
+from sb3_marl.study.runner import run_local, status, tasks
+from sb3_marl.study.stats import interval_estimates, probability_of_improvement, trend_of_improvement, verdict
+
+TINY_PARAMS = {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": {"max_cycles": 25}}
+TINY_STUDY = {
+    "name": "tiny",
+    "description": "Two algorithms, two seeds, a few hundred steps.",
+    "seeds": [0, 1],
+    "budget": {"n_timesteps": 300, "learning_starts": 50},
+    "evaluation": {"freq": 100, "episodes": 2},
+    "checkpoint_freq": 100,
+    "cells": [{"algo": "maddpg", "env": "spread-3a", "params": TINY_PARAMS},
+              {"algo": "iddpg", "env": "spread-3a", "params": TINY_PARAMS}],
+    "claims": [{"id": "c1", "finding": 1, "text": "MADDPG beats IDDPG", "x": "maddpg", "y": "iddpg", "env": "spread-3a"}],
+}
+
+
+# --- statistics against known answers ---------------------------------------------------------------------------
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    scores = np.array([8.0, 1.0, 7.0, 2.0, 6.0, 3.0, 5.0, 4.0])
+    estimates = interval_estimates({"a": scores}, reps=200)["a"]
+    assert estimates["iqm"] == pytest.approx(np.mean([3.0, 4.0, 5.0, 6.0]))  # 4.5, by hand
+    assert estimates["mean"] == pytest.approx(4.5) and estimates["iqm_ci"][0] <= 4.5 <= estimates["iqm_ci"][1]
+
+
+def test_verdicts_on_synthetic_scores():
+    rng = np.random.default_rng(0)
+    better, worse = rng.normal(10.0, 1.0, 5), rng.normal(0.0, 1.0, 5)
+    same_a, same_b = rng.normal(0.0, 1.0, 5), rng.normal(0.0, 1.0, 5)
+    p, interval = probability_of_improvement(better, worse)
+    assert p == 1.0 and verdict(interval, 0.5, ">") == "confirmed"
+    assert verdict(probability_of_improvement(worse, better)[1], 0.5, ">") == "refuted"
+    assert verdict(probability_of_improvement(worse, better)[1], 0.5, "<") == "confirmed"
+    assert verdict(probability_of_improvement(same_a, same_b)[1], 0.5, ">") == "inconclusive"
+    # a trend: X's edge grows along three envs / stays level
+    growing = [(rng.normal(mu, 1.0, 5), rng.normal(0.0, 1.0, 5)) for mu in (-5.0, 0.0, 5.0)]
+    slope, interval, per_env = trend_of_improvement(growing, reps=500)
+    assert slope > 0 and per_env[0] < 0.2 < 0.8 < per_env[2] and verdict(interval, 0.0, ">") == "confirmed"
+    level = [(rng.normal(0.0, 1.0, 5), rng.normal(0.0, 1.0, 5)) for _ in range(3)]
+    assert verdict(trend_of_improvement(level, reps=500)[1], 0.0, ">") == "inconclusive"
+
+
+# --- study files ------------------------------------------------------------------------------------------------
+
+
+def test_every_shipped_study_loads_and_tests_the_papers_findings():
+    assert shipped_studies() == ["fig10", "fig11", "fig12", "fig13", "fig4", "fig5", "fig6", "fig8"]
+    findings = set()
+    for name in shipped_studies():
+        study = load_study(name)
+        assert study.n_timesteps == 2_000_000 and study.learning_starts == 100_000 and study.eval_freq == 1000
+        findings |= {claim.finding for claim in study.claims}
+    assert {1, 2, 3, 4, 5, 6} <= findings  # SPEC's six findings
+    reduced = load_study("fig4").with_budget(seeds=[0, 1, 2, 3, 4], n_timesteps=300_000, learning_starts=15_000)
+    assert reduced.budget["n_timesteps"] == 300_000 and len(reduced.seeds) == 5
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"colour": "red"}, "unknown keys"),
+        ({"claims": [{"id": "x", "x": "maddpg", "y": "matd3", "env": "spread-3a"}]}, "no cell 'matd3' on 'spread-3a'"),
+        ({"claims": [{"id": "x", "type": "trend", "x": "maddpg", "y": "iddpg", "envs": ["spread-3a"]}]}, "two envs"),
+        ({"seeds": []}, "at least one seed"),
+    ],
+)
+def test_bad_study_files(change, match):
+    with pytest.raises(ValueError, match=match):
+        parse_study({**TINY_STUDY, **change})
+
+
+# --- the local executor and the report --------------------------------------------------------------------------
+
+
+def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
+    study_file = tmp_path / "tiny.yml"
+    study_file.write_text(yaml.safe_dump(TINY_STUDY))
+    study = load_study(str(study_file))
+    folder = tmp_path / "results"
+    result: dict = {}
+    runner = threading.Thread(target=lambda: result.update(run_local(study, folder, workers=2)))
+    runner.start()
+    # Kill the first run's process once it has written a checkpoint: its worker retries it from there.
+    victim = tasks(study, folder)[0]
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(victim.run_folder.glob("checkpoint_*_steps.ckpt")):
+        time.sleep(0.2)
+    marker = json.loads(victim.marker("running").read_text())
+    os.kill(marker["pid"], signal.SIGKILL)
+    runner.join(timeout=300)
+    assert result == {f"{cell}/spread-3a/seed_{seed}": "done" for cell in ("maddpg", "iddpg") for seed in (0, 1)}
+    log = (victim.log_folder / "train.log").read_text()
+    assert "--resume" in log and "Resuming" in log  # resumed from its checkpoint, not restarted
+    assert json.loads(victim.marker("failures").read_text())["count"] == 1
+    model = MADDPG.load(victim.run_folder / "spread-3a.zip")
+    assert model.num_timesteps == 300 and model._n_updates == 250
+    # run again: nothing to do
+    assert run_local(study, folder, workers=2) == {}
+    counts = status(study, folder)["counts"]
+    assert counts == {"done": 4, "running": 0, "failed": 0, "missing": 0}
+
+    paths = write_report(study, folder, reps=200)
+    assert all(path.is_file() for path in paths.values())
+    verdicts = json.loads(paths["verdicts"].read_text())
+    assert verdicts["budget"]["n_timesteps"] == 300
+    claim = verdicts["claims"][0]
+    assert claim["final"]["verdict"] in ("confirmed", "refuted", "inconclusive") and claim["final"]["seeds"] == [2, 2]
+    report = paths["report"].read_text()
+    assert "300 env steps per run" in report and "| c1: maddpg > iddpg |" in report
+    raw = json.loads(paths["results"].read_text())["sb3_marl"]["spread-3a"]["maddpg"]["seed_0"]
+    assert [raw[f"step_{k}"]["step_count"] for k in range(3)] == [100, 200, 300] and len(raw["step_0"]["return"]) == 2
+
+    # the command line: status and report on the same folder; another budget in it is refused
+    assert main(["status", str(study_file), "--folder", str(folder)]) == 0
+    assert main(["report", str(study_file), "--folder", str(folder), "--reps", "100"]) == 0
+    with pytest.raises(ValueError, match="holds results of .* a study's folder holds one budget"):
+        main(["run", str(study_file), "--folder", str(folder), "-n", "400"])
