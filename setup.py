@@ -12,9 +12,9 @@ with open("README.md", encoding="utf-8") as file_handler:
 ZOO = ["rl_zoo3>=2.9,<3", "optuna>=3", "pyyaml", "pandas", "imageio", "imageio-ffmpeg"]
 # rl_zoo3's plot_train / all_plots / plot_from_file, and the benchmark plots
 PLOTS = ["matplotlib", "pandas", "seaborn", "scipy", "pytablewriter"]
-# The study engine's statistics: rliable (its repository is archived: pinned), whose arch<8 fails to import
-# with pandas 3
-STUDY = ["rliable==1.2.0", "pandas<3", *ZOO, "matplotlib"]
+# The study engine: rliable for the statistics (its repository is archived: pinned; its arch<8 fails to import
+# with pandas 3) and submitit for the Slurm executor
+STUDY = ["rliable==1.2.0", "pandas<3", "submitit>=1.5,<2", *ZOO, "matplotlib"]
 
 setup(
     name="sb3_marl",

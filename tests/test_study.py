@@ -134,3 +134,40 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     assert main(["report", str(study_file), "--folder", str(folder), "--reps", "100"]) == 0
     with pytest.raises(ValueError, match="holds results of .* a study's folder holds one budget"):
         main(["run", str(study_file), "--folder", str(folder), "-n", "400"])
+
+
+def _slurm_is_up() -> bool:
+    import shutil
+    import subprocess
+
+    if shutil.which("scontrol") is None:
+        return False
+    return "is UP" in subprocess.run(["scontrol", "ping"], capture_output=True, text=True).stdout
+
+
+@pytest.mark.skipif(not _slurm_is_up(), reason="no Slurm cluster here (.ci/run starts one: .ci/start-slurm)")
+def test_tiny_study_on_slurm_with_a_requeued_job(tmp_path: Path):
+    import subprocess
+
+    pytest.importorskip("submitit")
+    from sb3_marl.study.slurm import submit
+
+    study_file = tmp_path / "tiny.yml"
+    study_file.write_text(yaml.safe_dump(TINY_STUDY))
+    study = load_study(str(study_file))
+    folder = tmp_path / "results"
+    submitted = submit(study, folder, time_min=10, array_parallelism=2)
+    assert len(submitted) == 4
+    victim, job = submitted[0]
+    deadline = time.time() + 180
+    while time.time() < deadline and not list(victim.run_folder.glob("checkpoint_*_steps.ckpt")):
+        time.sleep(0.2)
+    # Slurm stops the job mid-run and starts it again: the run resumes from its checkpoint
+    subprocess.run(["scontrol", "requeue", str(job.job_id)], check=True)
+    assert [job.result() for _, job in submitted] == ["done"] * 4
+    assert "Resuming" in (victim.log_folder / "train.log").read_text()
+    assert status(study, folder)["counts"]["done"] == 4
+    assert MADDPG.load(victim.run_folder / "spread-3a.zip").num_timesteps == 300
+    assert main(["run", str(study_file), "--folder", str(folder), "--executor", "slurm"]) == 0  # nothing left
+    paths = write_report(study, folder, reps=200)
+    assert all(path.is_file() for path in paths.values())

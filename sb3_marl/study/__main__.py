@@ -1,7 +1,9 @@
 """``python -m sb3_marl.study {run,status,report} STUDY [options]``.
 
 - ``run``: train every missing run of the study (finished ones are skipped, interrupted ones resume from their
-  checkpoint, failed ones are retried up to ``--max-retries`` times), with ``--workers`` local processes;
+  checkpoint, failed ones are retried up to ``--max-retries`` times), with ``--workers`` local processes, or with
+  ``--executor slurm`` as a Slurm job array (``--partition``, ``--time-min``, ``--cpus-per-task``,
+  ``--gpus-per-task``, ``--array-parallelism``; ``--no-wait`` returns once submitted);
 - ``status``: done / running / failed / missing runs, the measured env steps/s, the time left for ``--workers``;
 - ``report``: the verdict table, the figure and the raw results, in the study's folder.
 
@@ -34,6 +36,14 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
         sub.add_argument("--max-retries", type=int, default=MAX_RETRIES, help="retries of a failed run")
         sub.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (report)")
+        if name == "run":
+            sub.add_argument("--executor", choices=["local", "slurm"], default="local")
+            sub.add_argument("--partition", default=None, help="Slurm partition (default: the cluster's)")
+            sub.add_argument("--time-min", type=int, default=24 * 60, help="Slurm time limit per run, minutes")
+            sub.add_argument("--cpus-per-task", type=int, default=1)
+            sub.add_argument("--gpus-per-task", type=int, default=0)
+            sub.add_argument("--array-parallelism", type=int, default=256, help="Slurm runs at a time")
+            sub.add_argument("--no-wait", action="store_true", help="Slurm: return once the jobs are submitted")
     return parser
 
 
@@ -44,6 +54,22 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     study = load_study(args.study).with_budget(args.seeds, args.n_timesteps, args.learning_starts)
     folder = args.folder or Path("results") / f"{study.name}-{study.n_timesteps}"
+    if args.command == "run" and args.executor == "slurm":
+        from sb3_marl.study.slurm import run_slurm
+
+        states = run_slurm(
+            study,
+            folder,
+            wait=not args.no_wait,
+            partition=args.partition,
+            time_min=args.time_min,
+            cpus_per_task=args.cpus_per_task,
+            gpus_per_task=args.gpus_per_task,
+            array_parallelism=args.array_parallelism,
+            max_retries=args.max_retries,
+        )
+        print("\n".join(f"{state:10s} {run}" for run, state in states.items()) or "nothing to run")
+        return 1 if "failed" in states.values() else 0
     if args.command == "run":
         states = run_local(study, folder, args.workers, args.max_retries)
         failed = sorted(run for run, state in states.items() if state == "failed")

@@ -3,7 +3,9 @@
 Layout: ``<folder>/study.json`` (the budget the results are of), and per cell and seed the zoo log folder
 ``<folder>/<label>/<env>/seed_<seed>/``, whose run is ``<algo>/<env>_1/`` exactly as ``python -m sb3_marl.train``
 writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.running`` (host and pid of the process
-training it), ``.done`` (its wall time) and ``.failures`` (how many times it failed, the last error).
+training it), ``.done`` (its wall time) and ``.failures`` (how many times it failed, the last error). The small
+results of a run (``.done``, ``evaluations.npz``, ``monitor.csv``, the config files) are what a repository keeps;
+models and checkpoints are not needed once a run is done.
 
 ``run`` is idempotent: finished runs are skipped; interrupted ones resume from their latest training checkpoint
 (``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed.
@@ -101,8 +103,11 @@ def _alive(marker: dict[str, Any] | None) -> bool:
 
 
 def task_state(task: Task, max_retries: int = MAX_RETRIES) -> str:
-    """``"done"``, ``"running"``, ``"failed"`` (retries used up) or ``"missing"`` (to run, or to resume)."""
-    if task.marker("done").is_file() and (task.run_folder / f"{task.cell.env}.zip").is_file():
+    """
+    ``"done"``, ``"running"``, ``"failed"`` (retries used up) or ``"missing"`` (to run, or to resume). A run is done
+    by its ``.done`` marker and its ``evaluations.npz`` (the small results a repository keeps, without the models).
+    """
+    if task.marker("done").is_file() and (task.run_folder / "evaluations.npz").is_file():
         return "done"
     if _alive(_read(task.marker("running"))):
         return "running"
