@@ -7,9 +7,9 @@
 - ``status``: done / running / failed / missing runs, the measured env steps/s, the time left for ``--workers``;
 - ``report``: the verdict table, the figure and the raw results, in the study's folder.
 
-``STUDY`` is a shipped study (``fig4``, ..., see ``--list``) or a study file. ``--seeds``, ``-n`` and
-``--learning-starts`` set a reduced budget; a folder holds the results of one budget (default
-``results/<study>-<n_timesteps>``).
+``STUDY`` is a shipped study (``fig4``, ..., see ``--list``) or a study file. ``--seeds``, ``-n``,
+``--learning-starts``, ``--eval-freq`` and ``--eval-episodes`` set a reduced budget; a folder holds the results of
+one budget (default ``results/<study>-<n_timesteps>``).
 """
 
 import argparse
@@ -33,6 +33,8 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--seeds", type=int, nargs="+", default=None, help="override the study's seeds")
         sub.add_argument("-n", "--n-timesteps", type=int, default=None, help="override the env steps per run")
         sub.add_argument("--learning-starts", type=int, default=None, help="override the random warm-up steps")
+        sub.add_argument("--eval-freq", type=int, default=None, help="override the evaluation frequency (env steps)")
+        sub.add_argument("--eval-episodes", type=int, default=None, help="override the episodes per evaluation")
         sub.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
         sub.add_argument("--max-retries", type=int, default=MAX_RETRIES, help="retries of a failed run")
         sub.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (report)")
@@ -52,7 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.list or args.command is None:
         print("\n".join(shipped_studies()))
         return 0
-    study = load_study(args.study).with_budget(args.seeds, args.n_timesteps, args.learning_starts)
+    study = load_study(args.study).with_budget(
+        args.seeds, args.n_timesteps, args.learning_starts, args.eval_freq, args.eval_episodes
+    )
     folder = args.folder or Path("results") / f"{study.name}-{study.n_timesteps}"
     if args.command == "run" and args.executor == "slurm":
         from sb3_marl.study.slurm import run_slurm

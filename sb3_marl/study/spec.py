@@ -76,14 +76,21 @@ class Study:
     checkpoint_freq: int | None = None
 
     def with_budget(
-        self, seeds: list[int] | None = None, n_timesteps: int | None = None, learning_starts: int | None = None
+        self,
+        seeds: list[int] | None = None,
+        n_timesteps: int | None = None,
+        learning_starts: int | None = None,
+        eval_freq: int | None = None,
+        eval_episodes: int | None = None,
     ) -> "Study":
-        """The study at a reduced (or other) budget: the report states the budget it saw."""
+        """The study at a reduced (or other) budget and evaluation protocol: the report states the one it saw."""
         return replace(
             self,
             seeds=tuple(seeds) if seeds is not None else self.seeds,
             n_timesteps=n_timesteps if n_timesteps is not None else self.n_timesteps,
             learning_starts=learning_starts if learning_starts is not None else self.learning_starts,
+            eval_freq=eval_freq if eval_freq is not None else self.eval_freq,
+            eval_episodes=eval_episodes if eval_episodes is not None else self.eval_episodes,
         )
 
     def cell(self, label: str, env: str) -> Cell:
