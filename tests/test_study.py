@@ -15,7 +15,7 @@ from sb3_marl import MADDPG
 from sb3_marl.study import load_study, parse_study, shipped_studies
 from sb3_marl.study.__main__ import main
 from sb3_marl.study.report import write_report
-from sb3_marl.study.runner import run_local, status, tasks
+from sb3_marl.study.runner import prepare_folder, run_local, status, tasks
 from sb3_marl.study.stats import interval_estimates, probability_of_improvement, trend_of_improvement, verdict
 
 TINY_PARAMS = {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": {"max_cycles": 25}}
@@ -134,6 +134,7 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     assert main(["report", str(study_file), "--folder", str(folder), "--reps", "100"]) == 0
     with pytest.raises(ValueError, match="holds results of .* a study's folder holds one budget"):
         main(["run", str(study_file), "--folder", str(folder), "-n", "400"])
+    prepare_folder(study.with_budget(seeds=[0, 1, 2]), folder)  # more seeds of the same budget: the same folder
 
 
 def _slurm_is_up() -> bool:

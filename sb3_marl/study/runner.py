@@ -56,10 +56,11 @@ def tasks(study: Study, folder: Path) -> list[Task]:
 
 
 def prepare_folder(study: Study, folder: Path) -> None:
-    """Create the study's folder, or check that the results already in it are of the same budget."""
+    """Create the study's folder, or check that the results already in it are of the same budget and protocol."""
     folder.mkdir(parents=True, exist_ok=True)
     manifest = folder / "study.json"
-    budget = {"name": study.name, **study.budget}
+    # The seeds are not part of it: more seeds of the same budget add runs to the same folder
+    budget = {"name": study.name, **{key: value for key, value in study.budget.items() if key != "seeds"}}
     if manifest.is_file():
         saved = json.loads(manifest.read_text())
         if saved != budget:
