@@ -1,10 +1,14 @@
-"""Learning curve of MADDPG on mpe2 simple_spread_v4 (N=3, continuous, 25-step episodes: the standard MPE spread).
+"""Learning curve of MADDPG on mpe2 simple_spread_v4 (N=3, 25-step episodes: the standard MPE spread).
+
+Continuous actions by default; ``--discrete`` uses mpe2's own ``Discrete(5)`` actions (Gumbel-softmax actors), with
+the same hyperparameters and the same team-return convention.
 
 Every ``--eval-freq`` env steps the greedy policy plays ``--eval-episodes`` episodes on a separately seeded env;
 the team return is the sum over agents and steps. One JSON line per evaluation goes to ``--out``, and the
 random and zero-action references are evaluated on the same episodes at the start.
 
-Usage: ``python benchmarks/learning.py --seed 0 [--steps 300000]`` (one seed per process; run seeds in parallel)
+Usage: ``python benchmarks/learning.py --seed 0 [--steps 300000] [--discrete]`` (one seed per process; run seeds
+in parallel)
 """
 
 import argparse
@@ -37,12 +41,12 @@ HYPERPARAMS = {
 }
 
 
-def spread_env():
-    return simple_spread_v4.parallel_env(N=3, max_cycles=25, continuous_actions=True)
+def spread_env(discrete: bool = False):
+    return simple_spread_v4.parallel_env(N=3, max_cycles=25, continuous_actions=not discrete)
 
 
 class ConstantPolicy:
-    """A reference policy: the zero action (MPE action 0 = no force) or uniformly random actions."""
+    """A reference policy: the zero action (MPE's no force; discrete: action 0, no move) or uniformly random actions."""
 
     def __init__(self, env, random: bool):
         self.env, self.random = env, random
@@ -51,7 +55,7 @@ class ConstantPolicy:
         space = self.env.action_space
         if self.random:
             return np.stack([space.sample() for _ in range(len(obs))]), state
-        return np.zeros((len(obs), space.shape[0]), dtype=np.float32), state
+        return np.zeros((len(obs), *space.shape), dtype=space.dtype), state
 
 
 class EvalLogger(BaseCallback):
@@ -86,25 +90,31 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000)
     parser.add_argument("--eval-freq", type=int, default=10_000)
     parser.add_argument("--eval-episodes", type=int, default=20)
-    parser.add_argument("--out", default="benchmarks/results/learning.jsonl")
+    parser.add_argument("--discrete", action="store_true", help="mpe2's Discrete(5) actions instead of Box ones")
+    parser.add_argument("--out", default=None, help="default: benchmarks/results/learning[_discrete].jsonl")
     parser.add_argument("--set", nargs="*", default=[], help="hyperparameter overrides, e.g. critic_learning_rate=1e-2")
     args = parser.parse_args()
     th.set_num_threads(1)
+    if args.out is None:
+        args.out = f"benchmarks/results/learning{'_discrete' if args.discrete else ''}.jsonl"
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     hyperparams = dict(HYPERPARAMS)
     for item in args.set:
         key, value = item.split("=", 1)
         hyperparams[key] = type(hyperparams[key])(float(value)) if key in hyperparams else float(value)
-    meta = {"seed": args.seed, "hyperparams": {k: v for k, v in hyperparams.items() if k != "policy_kwargs"}}
+    meta = {"seed": args.seed, "discrete": args.discrete, "hyperparams": {k: v for k, v in hyperparams.items() if k != "policy_kwargs"}}
 
-    eval_env = make_vec_env(spread_env)
+    def env_fn():
+        return spread_env(args.discrete)
+
+    eval_env = make_vec_env(env_fn)
     for name, random in (("random", True), ("zero_action", False)):
         eval_env.seed(10_000)
         eval_env.action_space.seed(args.seed)
         mean, std = evaluate_policy(ConstantPolicy(eval_env, random), eval_env, n_eval_episodes=args.eval_episodes)
         print(json.dumps({"reference": name, "mean": mean, "std": std}), flush=True)
 
-    model = MADDPG("MlpPolicy", make_vec_env(spread_env), seed=args.seed, **hyperparams)
+    model = MADDPG("MlpPolicy", make_vec_env(env_fn), seed=args.seed, **hyperparams)
     model.learn(args.steps, callback=EvalLogger(eval_env, args.eval_freq, args.eval_episodes, args.out, meta))
 
 

@@ -27,3 +27,13 @@ def team_spread(n_agents: int = 3, max_cycles: int = 25):
 
 def tag(max_cycles: int = 25):
     return simple_tag_v4.parallel_env(max_cycles=max_cycles, continuous_actions=True)
+
+
+def discrete_spread(n_agents: int = 3, max_cycles: int = 25, local_ratio: float = 0.5):
+    """mpe2's spread with its default discrete actions, ``Discrete(5)``."""
+    return simple_spread_v4.parallel_env(N=n_agents, max_cycles=max_cycles, local_ratio=local_ratio)
+
+
+def discrete_tag(max_cycles: int = 25):
+    """mpe2's tag with its default discrete actions (3 adversaries, 1 good agent, ``Discrete(5)``)."""
+    return simple_tag_v4.parallel_env(max_cycles=max_cycles)

@@ -53,7 +53,7 @@ def test_policy_save_load(tmp_path, algo, policy):
     if policy == "MlpPolicy":
         th.testing.assert_close(scaled, model.actor(obs_tensor), rtol=0, atol=0)
     else:  # the first step of an episode: the same as predict with a fresh state
-        first, _ = model.policy.scaled_actions(obs, None, np.ones(6, dtype=bool))
+        first, _ = model.policy.actor_outputs(obs, None, np.ones(6, dtype=bool))
         np.testing.assert_allclose(scaled.transpose(0, 1).detach().numpy(), first, rtol=1e-6, atol=1e-6)
 
 

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import ALGOS, TINY, spread, tag
+from conftest import ALGOS, TINY, discrete_spread, discrete_tag, spread, tag
 
 from sb3_marl.envs import make_vec_env
 
@@ -12,7 +12,7 @@ def _train(algo, env_fn, seed, n_envs):
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-@pytest.mark.parametrize("env_fn,n_envs", [(spread, 1), (tag, 2)])
+@pytest.mark.parametrize("env_fn,n_envs", [(spread, 1), (tag, 2), (discrete_spread, 1), (discrete_tag, 2)])
 def test_seed_reproduces(algo, env_fn, n_envs):
     first, again, other = (_train(algo, env_fn, seed, n_envs) for seed in (3, 3, 4))
     for a, b in zip(first, again, strict=True):

@@ -18,9 +18,30 @@ def test_aec_env():
         MADDPG("MlpPolicy", simple_spread_v4.env(continuous_actions=True))
 
 
-def test_discrete_actions():
-    with pytest.raises(TypeError, match="agent_0.*Discrete.*continuous_actions=True"):
-        MADDPG("MlpPolicy", simple_spread_v4.parallel_env())
+def test_mixed_box_and_discrete_actions():
+    with pytest.raises(TypeError, match="mix Box and discrete.*all discrete"):
+        MADDPG("MlpPolicy", ToyEnv(act_nvec=[None, 3]))
+
+
+def test_unsupported_action_space():
+    class MultiBinaryEnv(ToyEnv):
+        def action_space(self, agent):
+            return spaces.MultiBinary(3)
+
+    with pytest.raises(TypeError, match="agent_0.*MultiBinary.*Box, Discrete or 1-D MultiDiscrete"):
+        MADDPG("MlpPolicy", MultiBinaryEnv())
+
+
+def test_action_noise_with_discrete_actions():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    with pytest.raises(ValueError, match="action_noise.*discrete.*categoricals"):
+        MADDPG("MlpPolicy", simple_spread_v4.parallel_env(), action_noise=NormalActionNoise(np.zeros(1), np.ones(1)))
+
+
+def test_gumbel_temperature_must_be_positive():
+    with pytest.raises(ValueError, match="gumbel_temperature must be positive"):
+        MADDPG("MlpPolicy", simple_spread_v4.parallel_env(), policy_kwargs={"gumbel_temperature": 0.0})
 
 
 @pytest.mark.parametrize(

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import supersuit as ss
 import torch as th
-from conftest import ALGOS, TINY, spread, tag
+from conftest import ALGOS, TINY, discrete_spread, discrete_tag, spread, tag
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
@@ -14,7 +14,7 @@ from sb3_marl.envs.registry import SCENARIOS
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-@pytest.mark.parametrize("env_fn", [spread, tag])
+@pytest.mark.parametrize("env_fn", [spread, tag, discrete_spread, discrete_tag])
 @pytest.mark.parametrize("n_envs", [1, 2])
 def test_run(algo, env_fn, n_envs):
     env = make_vec_env(env_fn, n_envs=n_envs, seed=0)
@@ -28,11 +28,18 @@ def test_run(algo, env_fn, n_envs):
     assert all(not np.allclose(b.numpy(), a.detach().numpy()) for b, a in zip(before, model.policy.parameters(), strict=True))
     obs = env.reset()
     actions, _ = model.predict(obs, deterministic=True)
-    assert actions.shape == (env.num_envs, env.action_space.shape[0])
-    # The actors' outputs in [-1, 1], unscaled to the agents' bounds (MPE: [0, 1]), for every slot.
     layout = env.layout
     with th.no_grad():
-        scaled = model.actor(th.as_tensor(obs).view(n_envs, layout.n_agents, -1).transpose(0, 1)).transpose(0, 1)
+        outputs = model.actor(th.as_tensor(obs).view(n_envs, layout.n_agents, -1).transpose(0, 1)).transpose(0, 1)
+    if layout.discrete:
+        # Integer actions per slot, as the VecEnv's Discrete(5) space holds them: the argmax of the logits.
+        assert actions.shape == (env.num_envs,) and actions.dtype == np.int64
+        np.testing.assert_array_equal(actions, outputs.argmax(dim=-1).reshape(-1).numpy())
+        assert all(env.action_space.contains(a) for a in actions)
+        return
+    assert actions.shape == (env.num_envs, env.action_space.shape[0])
+    # The actors' outputs in [-1, 1], unscaled to the agents' bounds (MPE: [0, 1]), for every slot.
+    scaled = outputs
     expected = model.policy.unscale_action(scaled.numpy()).reshape(env.num_envs, -1)
     np.testing.assert_allclose(actions, expected, rtol=1e-6)
     low, high = (np.tile(bound, (n_envs, 1)) for bound in layout.padded_bounds())

@@ -1,13 +1,13 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import ALGOS, TINY, spread, tag
+from conftest import ALGOS, TINY, discrete_spread, discrete_tag, spread, tag
 
 from sb3_marl.envs import make_vec_env
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-@pytest.mark.parametrize("env_fn", [spread, tag])
+@pytest.mark.parametrize("env_fn", [spread, tag, discrete_spread, discrete_tag])
 def test_save_load_identical_predictions(tmp_path, algo, env_fn):
     env = make_vec_env(env_fn, n_envs=2, seed=0)
     model = algo("MlpPolicy", env, seed=0, **TINY)

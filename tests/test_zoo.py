@@ -167,8 +167,22 @@ def _entries() -> list[tuple[str, str]]:
     entries = []
     for algo in ALGOS:
         with open(HYPERPARAMS_DIR / f"{algo}.yml") as file:
-            entries += [(algo, env) for env in yaml.safe_load(file)]
+            # `default-discrete` is the anchor of the mpe2 ids' entries, which are tested themselves
+            entries += [(algo, env) for env in yaml.safe_load(file) if env != "default-discrete"]
     return entries
+
+
+#: the mpe2 ids with an entry (their own discrete actions) in every file; FACMAC's: team-reward spread only
+MPE2_DISCRETE = {
+    "simple_adversary_v3",
+    "simple_crypto_v3",
+    "simple_push_v3",
+    "simple_reference_v3",
+    "simple_speaker_listener_v4",
+    "simple_spread_v4",
+    "simple_tag_v4",
+    "simple_world_comm_v3",
+}
 
 
 def test_every_algorithm_has_a_file_with_every_paper_scenario():
@@ -177,12 +191,13 @@ def test_every_algorithm_has_a_file_with_every_paper_scenario():
     for algo in ALGOS:
         team_only = algo.startswith("facmac")  # FACMAC refuses the individual rewards of simple-tunnel
         expected = [env for env in scenarios if not (team_only and env.startswith("simple-tunnel"))]
-        assert {env for name, env in entries if name == algo} == {"default", *expected}
+        discrete = {"simple_spread_v4"} if team_only else MPE2_DISCRETE
+        assert {env for name, env in entries if name == algo} == {"default", *expected, *discrete}
 
 
 @pytest.mark.parametrize("algo, env", _entries())
 def test_every_hyperparameter_entry_constructs_its_model(algo: str, env: str, tmp_path: Path):
-    env_id = "simple_spread_v4" if env == "default" else env
+    env_id = "simple_formation_v2" if env == "default" else env  # an mpe2 id without an entry of its own
     args = argparse.Namespace(algo=algo, env=env_id)
     with zoo_patched():
         manager = MultiAgentExperimentManager(args, algo, env_id, str(tmp_path), eval_freq=-1, n_timesteps=-1)
@@ -195,6 +210,7 @@ def test_every_hyperparameter_entry_constructs_its_model(algo: str, env: str, tm
     assert model.policy.actor.optimizer.param_groups[0]["lr"] == entry["learning_rate"]
     assert (model.seq_len or 1) == entry.get("seq_len", 1)
     assert type(model.policy) is model.policy_aliases[entry["policy"]]
+    assert model.agent_layout.discrete == (env in MPE2_DISCRETE)
     if isinstance(model, FACMAC):  # the paper's FACMAC variants (Figs. 5 and 6) are their files' settings
         assert (model.utilities, model.mixer_start) == (entry.get("utilities", "direct"), entry.get("mixer_start", 0))
     model.env.close()
@@ -220,6 +236,16 @@ def test_registered_user_env_trains(tmp_path: Path):
     argv = ["--algo", "facmac", "--env", "my-team-spread", "-f", str(tmp_path), "-n", "150", "--eval-freq", "-1"]
     train([*argv, *TINY_PARAMS[:3]])
     assert (tmp_path / "facmac" / "my-team-spread_1" / "my-team-spread.zip").is_file()
+
+
+@pytest.mark.parametrize("algo, env", [("maddpg", "simple_tag_v4"), ("facmac", "simple_spread_v4")])
+def test_mpe2_discrete_entry_trains(tmp_path: Path, algo: str, env: str):
+    params = ["-params", "learning_starts:50", "batch_size:16", "policy_kwargs:dict(net_arch=[16], gumbel_temperature=0.5)"]
+    train(["--algo", algo, "--env", env, "-f", str(tmp_path), "-n", "100", "--eval-freq", "50", "--eval-episodes", "1", *params])
+    model = ALGOS[algo].load(tmp_path / algo / f"{env}_1" / f"{env}.zip")
+    assert model.agent_layout.discrete and model.policy.gumbel_temperature == 0.5
+    evaluations = np.load(tmp_path / algo / f"{env}_1" / "evaluations.npz")
+    assert evaluations["results"].shape == (2, 1) and np.isfinite(evaluations["results"]).all()
 
 
 def test_progress_bar_counts_env_steps(tmp_path: Path):

@@ -24,6 +24,9 @@ class ToyEnv(ParallelEnv):
     :param bad_at: step at which agent 1's ``bad_field`` ("obs", "reward" or "state") becomes ``bad_value`` (None: never)
     :param bad_field: which field goes bad
     :param bad_value: the non-finite value (NaN by default)
+    :param act_nvec: discrete actions instead of Box ones, one entry per agent (its length sets the number of agents):
+        an int n for ``Discrete(n)``, a tuple for ``MultiDiscrete``, a discrete space itself (e.g. with a ``start``),
+        or None for that agent's Box. The k-th smallest of n actions moves like the Box action ``2 k / (n - 1) - 1``
 
     Every step records the actions it received, ``{agent: array}``, in ``self.received_actions``.
     """
@@ -44,8 +47,10 @@ class ToyEnv(ParallelEnv):
         bad_at=None,
         bad_field="obs",
         bad_value=np.nan,
+        act_nvec=None,
     ):
-        n_agents = len(act_dims) if act_dims is not None else n_agents
+        n_agents = len(act_dims) if act_dims is not None else len(act_nvec) if act_nvec is not None else n_agents
+        self.act_nvec = tuple(act_nvec or (None,) * n_agents)
         self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
         self.act_dims = tuple(act_dims or (1,) * n_agents)
         self.act_bounds = tuple(act_bounds or ((-1.0, 1.0),) * n_agents)
@@ -69,6 +74,11 @@ class ToyEnv(ParallelEnv):
     @functools.cache  # noqa: B019
     def action_space(self, agent):
         i = self.possible_agents.index(agent)
+        nvec = self.act_nvec[i]
+        if isinstance(nvec, spaces.Space):
+            return nvec
+        if nvec is not None:
+            return spaces.Discrete(nvec) if isinstance(nvec, int) else spaces.MultiDiscrete(list(nvec))
         low, high = self.act_bounds[i]
         return spaces.Box(low, high, (self.act_dims[i],), np.float32)
 
@@ -92,6 +102,12 @@ class ToyEnv(ParallelEnv):
         self.t += 1
         for i, a in enumerate(self.agents):
             low, high = self.act_bounds[i]
+            if self.act_nvec[i] is not None:
+                space = self.action_space(a)
+                assert space.contains(actions[a]), f"{actions[a]!r} is not in {space}"
+                n = np.asarray(space.n if isinstance(space, spaces.Discrete) else space.nvec, dtype=np.float64)
+                low = np.asarray(space.start, dtype=np.float64)
+                high = low + n - 1
             scaled = (np.asarray(actions[a], dtype=np.float64).ravel() - (low + high) / 2) / ((high - low) / 2)
             self.pos[i] += 0.1 * float(scaled.mean())
         rewards = {a: -abs(self.pos[i]) for i, a in enumerate(self.agents)}

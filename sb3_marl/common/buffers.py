@@ -8,6 +8,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_marl.common.distributions import one_hot_actions
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.vec_env import AgentLayout
 
@@ -74,7 +75,9 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         shape = (self.buffer_size, n_copies, layout.n_agents)
         self.observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
         self.next_observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
-        self.actions = np.zeros((*shape, layout.max_act_dim), dtype=np.float32)
+        # Discrete actions are stored as their choices, in the smallest integer type, and given to the critics one-hot.
+        action_dtype = np.min_scalar_type(layout.n_choices - 1) if layout.discrete else np.float32
+        self.actions = np.zeros((*shape, layout.max_act_dim), dtype=action_dtype)
         self.rewards = np.zeros(shape, dtype=np.float32)
         self.dones = np.zeros(shape, dtype=np.float32)
         self.timeouts = np.zeros(shape, dtype=np.float32)
@@ -254,6 +257,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
+    def _sub_mask_tensor(self) -> th.Tensor:
+        """(n_agents, 1, max_act_dim): 1 on each agent's real discrete sub-actions, on the buffer's device."""
+        return th.as_tensor(self.layout.entry_mask(), dtype=th.float32, device=self.device).unsqueeze(1)
+
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
         idx = (batch_inds, env_inds)
@@ -271,9 +278,12 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             states = obs.reshape(batch, -1)[:, self._state_index]
             next_states = next_obs.reshape(batch, -1)[:, self._state_index]
         observations, next_observations = agent_major(obs), agent_major(next_obs)
+        actions = agent_major(self.actions[idx])
+        if self.layout.discrete:
+            actions = one_hot_actions(actions, self.layout.n_choices, self._sub_mask_tensor())
         return MultiAgentReplayBufferSamples(
             observations=observations,
-            actions=agent_major(self.actions[idx]),
+            actions=actions,
             next_observations=next_observations,
             states=th.as_tensor(states, device=self.device),
             next_states=th.as_tensor(next_states, device=self.device),

@@ -20,6 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_marl.common import checkpoint
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
+from sb3_marl.common.distributions import sample_choices
 from sb3_marl.common.env_util import make_vec_env
 from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
@@ -55,8 +56,10 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param epsilon: probability that an agent takes a uniformly random action instead of its policy's (per agent
         and step, after ``learning_starts``)
     :param noise_rate: standard deviation of the Gaussian noise added to the policy's actions, in units of half
-        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high])
-    :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot)
+        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high]). Not
+        used for discrete actions, whose exploration samples the actors' categoricals (plus ``epsilon``)
+    :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot); Box
+        actions only
     :param replay_buffer_class: replay buffer class (a :class:`MultiAgentReplayBuffer` subclass)
     :param replay_buffer_kwargs: keyword arguments for the replay buffer
     :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -74,7 +77,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     policy_class: type[MultiAgentPolicy]
     replay_buffer: MultiAgentReplayBuffer
     env: MultiAgentVecEnv
-    action_space: spaces.Box  # checked by SB3 (supported_action_spaces)
+    action_space: spaces.Box | spaces.Discrete | spaces.MultiDiscrete  # checked by SB3 (supported_action_spaces)
     #: the multi-agent VecEnv's observations are one array (SB3 also allows dicts)
     _last_obs: np.ndarray | None
     #: aliases of the policy's networks
@@ -149,8 +152,13 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             monitor_wrapper=False,
             seed=seed,
             sde_support=False,
-            supported_action_spaces=(spaces.Box,),
+            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete),
         )
+        if action_noise is not None and self.action_space is not None and not isinstance(self.action_space, spaces.Box):
+            raise ValueError(
+                f"action_noise is added to continuous actions; this env's are discrete ({self.action_space}), and "
+                "their exploration samples the actors' categoricals (plus epsilon)."
+            )
         self.critic_learning_rate = critic_learning_rate
         self.epsilon = epsilon
         self.noise_rate = noise_rate
@@ -424,23 +432,49 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             # Sequence policies keep their windows rolling through the random warm-up.
             obs = np.asarray(self._last_obs).reshape(self.n_copies, lay.n_agents, -1)
             self._policy_state = self.policy.advance_state(obs, self._policy_state, self._last_episode_starts)
-            scaled = rng.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+            scaled = self._uniform_actions(np.ones(shape[:2], dtype=bool))
         else:
-            scaled, self._policy_state = self.policy.scaled_actions(
+            outputs, self._policy_state = self.policy.actor_outputs(
                 self._last_obs, self._policy_state, self._last_episode_starts
             )
-            if self.noise_rate > 0:
-                scaled = scaled + self.noise_rate * rng.standard_normal(shape, dtype=np.float32)
-            if action_noise is not None:
-                scaled = scaled + np.asarray(action_noise(), dtype=np.float32).reshape(shape)
-            scaled = np.clip(scaled, -1.0, 1.0)
+            if lay.discrete:
+                scaled = sample_choices(outputs, lay, rng)
+            else:
+                scaled = outputs
+                if self.noise_rate > 0:
+                    scaled = scaled + self.noise_rate * rng.standard_normal(shape, dtype=np.float32)
+                if action_noise is not None:
+                    scaled = scaled + np.asarray(action_noise(), dtype=np.float32).reshape(shape)
+                scaled = np.clip(scaled, -1.0, 1.0)
             if self.epsilon > 0:
                 explore = rng.random(shape[:2]) < self.epsilon
                 if explore.any():
-                    scaled[explore] = rng.uniform(-1.0, 1.0, size=(int(explore.sum()), shape[2]))
+                    scaled[explore] = self._uniform_actions(explore)
+        if lay.discrete:
+            return self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim), scaled
         scaled *= self.policy.action_mask
         actions = self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim)
         return actions.astype(np.float32), scaled
+
+    def _uniform_actions(self, where: np.ndarray) -> np.ndarray:
+        """
+        Uniformly random scaled actions (discrete: choices) for the (copy, agent) pairs where ``where`` is True.
+
+        :param where: (n_copies, n_agents) bools
+        :return: (n_copies, n_agents, max_act_dim) where all are True, else (count, max_act_dim)
+        """
+        lay = self.agent_layout
+        assert lay is not None
+        if where.all():
+            shape: tuple[int, ...] = (*where.shape, lay.max_act_dim)
+            nvec = lay.padded_nvec()
+        else:
+            shape = (int(where.sum()), lay.max_act_dim)
+            nvec = np.broadcast_to(lay.padded_nvec(), (*where.shape, lay.max_act_dim))[where]
+        if lay.discrete:
+            # floor(u * n) is uniform over the n choices; padded sub-actions (n = 1) get 0
+            return (self.np_random.random(shape) * nvec).astype(np.int64)
+        return self.np_random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
 
     # --- rollouts --------------------------------------------------------------------------------------
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
@@ -470,6 +504,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
+        for name, count in self.policy.n_parameters().items():
+            self.logger.record(f"config/{name}_parameters", count, exclude="stdout")
         if reset or self._last_state is None:
             self._last_state = self.env.get_state()
             self._policy_state = None

@@ -2,7 +2,7 @@
 
 import copy
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -11,7 +11,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_marl.common.torch_layers import AgentCriticInput, AgentMlp
+from sb3_marl.common.distributions import BoxActions, CategoricalActions, make_action_head, sample_gumbel
+from sb3_marl.common.torch_layers import SHARE_PARAMETERS, AgentCriticInput, AgentGrouping, AgentGroups, AgentMlp
 from sb3_marl.common.vec_env import AgentLayout
 
 #: what a critic reads (see :class:`MultiAgentCritic`)
@@ -30,20 +31,34 @@ class AgentNetwork(nn.Module):
 class MultiAgentActor(AgentNetwork):
     """
     The deterministic actors of all agents: ``(n_agents, batch, obs_dim) -> (n_agents, batch, act_dim)`` in
-    [-1, 1]; padded action entries (agents with fewer actions than the largest) are always 0.
+    [-1, 1]; padded action entries (agents with fewer actions than the largest) are always 0. For discrete actions
+    the output is the logits, (n_agents, batch, act_width) (see :mod:`sb3_marl.common.distributions`).
 
     :param layout: the agents' sizes
     :param net_arch: hidden layer sizes
     :param activation_fn: activation function
+    :param groups: the agents that share one network (None: none do)
+    :param agent_id: shared networks read each agent's one-hot position in its group beside its observation
     """
 
-    def __init__(self, layout: AgentLayout, net_arch: list[int], activation_fn: type[nn.Module]):
+    def __init__(
+        self,
+        layout: AgentLayout,
+        net_arch: list[int],
+        activation_fn: type[nn.Module],
+        groups: AgentGroups | None = None,
+        agent_id: bool = True,
+    ):
         super().__init__()
-        self.mlp = AgentMlp(layout.n_agents, layout.max_obs_dim, layout.max_act_dim, net_arch, activation_fn, True)
-        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+        groups = groups or AgentGroups.separate(layout.n_agents)
+        self.grouping = AgentGrouping(groups, agent_id=agent_id and groups.shared)
+        in_dim = layout.max_obs_dim + self.grouping.id_dim
+        self.mlp = AgentMlp(groups.n_groups, in_dim, layout.act_width, net_arch, activation_fn)
+        self.action_head = make_action_head(layout)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
-        return self.mlp(obs) * self.action_mask
+        grouping = self.grouping
+        return self.action_head(grouping.unstack(self.mlp(grouping.stack(grouping.with_id(obs)))))
 
 
 class MultiAgentCritic(AgentNetwork):
@@ -59,7 +74,14 @@ class MultiAgentCritic(AgentNetwork):
     :param net_arch: hidden layer sizes
     :param activation_fn: activation function
     :param n_critics: Q-functions per agent (2 for twin critics)
+    :param groups: the agents that share their critics (None: none do); each agent keeps ``n_critics`` of them
+    :param agent_id: shared critics read each agent's one-hot position in its group beside their input (with the
+        joint input, it is what tells the agents of a group apart)
     """
+
+    _agent_index: th.Tensor
+    _critic_index: th.Tensor
+    _group_index: th.Tensor
 
     def __init__(
         self,
@@ -68,6 +90,8 @@ class MultiAgentCritic(AgentNetwork):
         net_arch: list[int],
         activation_fn: type[nn.Module],
         n_critics: int = 1,
+        groups: AgentGroups | None = None,
+        agent_id: bool = True,
     ):
         super().__init__()
         if critic_input not in CRITIC_INPUTS:
@@ -75,23 +99,31 @@ class MultiAgentCritic(AgentNetwork):
         if n_critics < 1:
             raise ValueError(f"n_critics must be at least 1, got {n_critics}.")
         self.critic_input, self.n_critics = critic_input, n_critics
-        n, a, s, o = layout.n_agents, layout.max_act_dim, layout.state_dim, layout.max_obs_dim
+        n, a, s, o = layout.n_agents, layout.act_width, layout.state_dim, layout.max_obs_dim
         self.n_agents, self.act_dim, self.state_dim = n, a, s
-        groups = n_critics * n
-        shared_dim, own_dim = {"joint": (s + n * a, 0), "own": (s, a), "local": (0, o + a)}[critic_input]
+        groups = groups or AgentGroups.separate(n)
+        self.grouping = AgentGrouping(groups, n_critics, agent_id and groups.shared)
+        ids = self.grouping.id_dim
+        n_weights = n_critics * groups.n_groups
+        shared_dim, own_dim = {"joint": (s + n * a, ids), "own": (s, a + ids), "local": (0, o + a + ids)}[critic_input]
         first_out = net_arch[0] if net_arch else 1
-        self.input_layer = AgentCriticInput(groups, shared_dim, own_dim, first_out)
-        self.body = AgentMlp(groups, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
+        self.input_layer = AgentCriticInput(n_weights, shared_dim, own_dim, first_out)
+        self.body = AgentMlp(n_weights, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
         self.activation = activation_fn()
+        # (critic, agent) -> the agent's row block and its group's column in the joint input's weight
+        agent_index = th.arange(n).repeat(n_critics)
+        self.register_buffer("_agent_index", agent_index, persistent=False)
+        self.register_buffer("_critic_index", th.arange(n_critics).repeat_interleave(n), persistent=False)
+        self.register_buffer("_group_index", th.as_tensor(groups.group_of)[agent_index], persistent=False)
 
     def _own_action_weight(self) -> th.Tensor:
-        """(groups, act_dim, out): the rows of the joint input's weight that read each critic's own action."""
+        """(n_critics * n_agents, act_dim, out): the rows of the joint input's weight that read each critic's own action."""
         assert self.input_layer.shared_weight is not None  # the joint input (the only caller) is all shared
-        weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, groups, out)
+        weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, n_weights, out)
         n, out = self.n_agents, weight.shape[-1]
-        # Rows of agent a's action, columns of a's critics: a diagonal over the two agent axes (a view).
-        weight = weight.view(n, self.act_dim, self.n_critics, n, out).diagonal(dim1=0, dim2=3)  # (act, critics, out, n)
-        return weight.permute(1, 3, 0, 2).reshape(self.n_critics * n, self.act_dim, out)
+        # Rows of agent a's action, columns of a's critic c (its group's): (n_critics * n_agents, act_dim, out)
+        weight = weight.view(n, self.act_dim, self.n_critics, self.grouping.groups.n_groups, out)
+        return weight[self._agent_index, :, self._critic_index, self._group_index]
 
     def _per_critic(self, x: th.Tensor) -> th.Tensor:
         """(n_agents, ...) -> (n_critics * n_agents, ...): each agent's input for each of its critics."""
@@ -107,25 +139,36 @@ class MultiAgentCritic(AgentNetwork):
         """
         :param obs: (n_agents, batch, obs_dim)
         :param state: (batch, state_dim)
-        :param actions: (n_agents, batch, act_dim), the joint action (from the buffer or target policies)
+        :param actions: (n_agents, batch, act_width), the joint action (from the buffer or target policies; discrete
+            actions one-hot)
         :param policy_actions: (n_agents, batch, act_dim) or None. If given, critic a evaluates agent a's action
             ``policy_actions[a]`` with the other agents' actions from ``actions`` (the MADDPG actor step)
         :return: (n_critics, n_agents, batch)
         """
-        batch = state.shape[0]
+        batch, grouping = state.shape[0], self.grouping
         if self.critic_input == "joint":
             joint = th.cat([state, actions.transpose(0, 1).reshape(batch, -1)], dim=1)
-            hidden = self.input_layer(joint, None)
+            # With shared critics, the own part of the input is each agent's one-hot id
+            no_features = state.new_zeros(self.n_critics * self.n_agents, batch, 0)
+            ids = grouping.stack(grouping.with_id(no_features)) if grouping.id_dim else None
+            hidden = self.input_layer(joint, ids, repeat=grouping.size)
             if policy_actions is not None:
                 # Replace each critic's own entry of the joint action: W (u with u_a -> pi_a) = W u + W_a (pi_a - u_a).
-                hidden = th.baddbmm(hidden, self._per_critic(policy_actions - actions), self._own_action_weight())
+                change = self._per_critic(policy_actions - actions)
+                if grouping.identity:
+                    hidden = th.baddbmm(hidden, change, self._own_action_weight())
+                else:
+                    hidden = hidden + grouping.stack(th.bmm(change, self._own_action_weight()))
         else:
             own_actions = actions if policy_actions is None else policy_actions
             if self.critic_input == "own":
-                hidden = self.input_layer(state, self._per_critic(own_actions))
+                own = grouping.stack(grouping.with_id(self._per_critic(own_actions)))
+                hidden = self.input_layer(state, own, repeat=grouping.size)
             else:
-                hidden = self.input_layer(None, self._per_critic(th.cat([obs, own_actions], dim=2)))
-        return self._rest(hidden).view(self.n_critics, self.n_agents, batch)
+                return self.local_values(self._per_critic(th.cat([obs, own_actions], dim=2))).view(
+                    self.n_critics, self.n_agents, batch
+                )
+        return grouping.unstack(self._rest(hidden)).view(self.n_critics, self.n_agents, batch)
 
     def _rest(self, hidden: th.Tensor) -> th.Tensor:
         """The layers after the first: (groups, batch, first width) -> (groups, batch, 1)."""
@@ -141,7 +184,9 @@ class MultiAgentCritic(AgentNetwork):
         """
         if self.critic_input != "local":
             raise ValueError(f"local_values reads observation-action pairs: critic_input 'local', not {self.critic_input!r}.")
-        return self._rest(self.input_layer(None, inputs)).squeeze(-1)
+        grouping = self.grouping
+        hidden = self.input_layer(None, grouping.stack(grouping.with_id(inputs)))
+        return grouping.unstack(self._rest(hidden)).squeeze(-1)
 
 
 class MultiAgentPolicy(BasePolicy):
@@ -163,6 +208,15 @@ class MultiAgentPolicy(BasePolicy):
     :param optimizer_class: optimizer class, shared by actors and critics
     :param optimizer_kwargs: extra optimizer arguments (Adam defaults to ``fused=True``)
     :param normalize_images: unused (observations are flat vectors); kept for SB3's policy API
+    :param gumbel_temperature: for discrete actions, the temperature of the straight-through Gumbel-softmax through
+        which the actors' gradients pass (:meth:`CategoricalActions.straight_through`)
+    :param share_parameters: which networks the agents of a group share: ``"none"`` (the paper's setting: every
+        agent its own), ``"actors"``, ``"critics"`` or ``"all"``. A group's agents are stacked along the batch
+        through its one network (one matrix product per layer, no loop over agents); an agent keeps its own target
+        values, losses and (padded) action sizes
+    :param agent_groups: ``{group: [agent, ...]}``, every agent once; None: agents are grouped by name, the prefix
+        before a last ``_<number>`` (``adversary_0``, ``adversary_1`` -> ``adversary``)
+    :param agent_id: shared networks read each agent's one-hot position in its group appended to their input
     :param actor_kwargs: settings of the actor that a subclass builds (e.g. the sequence actors' ``seq_len``)
     :param critic_kwargs: settings of the critic that a subclass builds (e.g. FACMAC's mixer)
     """
@@ -175,7 +229,7 @@ class MultiAgentPolicy(BasePolicy):
     def __init__(
         self,
         observation_space: spaces.Space,
-        action_space: spaces.Box,
+        action_space: spaces.Space,
         lr_schedule: Schedule,
         layout: AgentLayout,
         critic_input: str = "joint",
@@ -186,6 +240,10 @@ class MultiAgentPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = False,
+        gumbel_temperature: float = 1.0,
+        share_parameters: str = "none",
+        agent_groups: dict[str, list[str]] | None = None,
+        agent_id: bool = True,
         *,  # set by subclasses, which pass the other arguments on as `*args`
         actor_kwargs: dict[str, Any] | None = None,
         critic_kwargs: dict[str, Any] | None = None,
@@ -200,6 +258,10 @@ class MultiAgentPolicy(BasePolicy):
         )
         if critic_input not in CRITIC_INPUTS:
             raise ValueError(f"Unknown critic_input {critic_input!r}; expected one of {CRITIC_INPUTS}.")
+        if not gumbel_temperature > 0:
+            raise ValueError(f"gumbel_temperature must be positive, got {gumbel_temperature}.")
+        if share_parameters not in SHARE_PARAMETERS:
+            raise ValueError(f"share_parameters must be one of {SHARE_PARAMETERS}, got {share_parameters!r}.")
         if net_arch is None:
             net_arch = [64, 64]
         if isinstance(net_arch, dict):
@@ -209,6 +271,13 @@ class MultiAgentPolicy(BasePolicy):
         self.net_arch = net_arch
         self.layout = layout
         self.critic_input = critic_input
+        self.gumbel_temperature = gumbel_temperature
+        self.share_parameters, self.agent_groups, self.agent_id = share_parameters, agent_groups, agent_id
+        groups = AgentGroups.from_agents(layout.agents, agent_groups)
+        separate = AgentGroups.separate(layout.n_agents)
+        #: the agents that share an actor, and a critic
+        self.actor_groups = groups if share_parameters in ("actors", "all") else separate
+        self.critic_groups = groups if share_parameters in ("critics", "all") else separate
         self.activation_fn = activation_fn
         self.n_critics = n_critics
         self.actor_kwargs = dict(actor_kwargs or {})
@@ -217,8 +286,8 @@ class MultiAgentPolicy(BasePolicy):
         self.register_buffer("action_low", th.as_tensor(low), persistent=False)
         self.register_buffer("action_high", th.as_tensor(high), persistent=False)
         self._np_low, self._np_high = low, high
-        #: (n_agents, act_dim): 1 on real action entries, 0 on padding
-        self.action_mask = layout.action_mask()
+        #: (n_agents, max_act_dim): 1 on real action entries, 0 on padding (discrete: on real sub-actions)
+        self.action_mask = layout.entry_mask().astype(np.float32)
 
         self.actor = self._make_actor(actor_arch)
         self.critic = self._make_critic(critic_arch)
@@ -238,11 +307,13 @@ class MultiAgentPolicy(BasePolicy):
 
     def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
         """The actors (sequence policies build sequence actors from ``actor_kwargs``)."""
-        return MultiAgentActor(self.layout, net_arch, self.activation_fn)
+        return MultiAgentActor(self.layout, net_arch, self.activation_fn, self.actor_groups, self.agent_id)
 
     def _make_critic(self, net_arch: list[int]) -> AgentNetwork:
         """The critics (subclasses build others from ``critic_kwargs``, e.g. FACMAC's mixed utilities)."""
-        return MultiAgentCritic(self.layout, self.critic_input, net_arch, self.activation_fn, self.n_critics)
+        return MultiAgentCritic(
+            self.layout, self.critic_input, net_arch, self.activation_fn, self.n_critics, self.critic_groups, self.agent_id
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -256,11 +327,19 @@ class MultiAgentPolicy(BasePolicy):
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,
                 "n_critics": self.n_critics,
+                "gumbel_temperature": self.gumbel_temperature,
+                "share_parameters": self.share_parameters,
+                "agent_groups": self.agent_groups,
+                "agent_id": self.agent_id,
                 "optimizer_class": self.optimizer_class,
                 "optimizer_kwargs": self.optimizer_kwargs,
             }
         )
         return data
+
+    def n_parameters(self) -> dict[str, int]:
+        """The trained parameters of the actors and of the critics (their targets hold as many again)."""
+        return {name: sum(p.numel() for p in net.parameters()) for name, net in (("actor", self.actor), ("critic", self.critic))}
 
     def set_training_mode(self, mode: bool) -> None:
         # Called twice per env step (rollout, update), flipping the mode each time: walk the modules only where
@@ -281,9 +360,43 @@ class MultiAgentPolicy(BasePolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         """
         :param observation: (n_agents, batch, obs_dim)
-        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim)
+        :param deterministic: for discrete actions, the argmax rather than a sample (Box actions are deterministic)
+        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim); discrete ones one-hot (n_agents, batch,
+            act_width)
         """
-        return self.actor(observation)
+        return self._as_actions(self.actor(observation), deterministic)
+
+    @property
+    def action_head(self) -> BoxActions | CategoricalActions:
+        """The actors' output layer (it holds no parameters: the target actors' is the same)."""
+        return cast(BoxActions | CategoricalActions, self.actor.action_head)
+
+    @property
+    def categorical(self) -> CategoricalActions:
+        """The actors' discrete output layer (discrete actions only)."""
+        head = self.action_head
+        if not isinstance(head, CategoricalActions):
+            raise TypeError(f"The actions are continuous: {self.layout.describe()}.")
+        return head
+
+    def _as_actions(self, outputs: th.Tensor, deterministic: bool) -> th.Tensor:
+        """The actors' outputs as actions: Box actions as they are, discrete ones one-hot (argmax or a sample)."""
+        if not self.layout.discrete:
+            return outputs
+        return self.categorical.greedy(outputs) if deterministic else self.categorical.sample(outputs)
+
+    def train_actions(self, *actor_inputs: th.Tensor) -> th.Tensor:
+        """
+        The current actors' actions as the critics read them, for the actors' loss: Box actions, or discrete ones
+        as straight-through Gumbel-softmax samples (one-hot forward, the relaxed sample's gradient backward).
+
+        :param actor_inputs: what the actors read (the samples' ``actor_inputs``)
+        :return: (n_agents, batch, act_width)
+        """
+        outputs = self.actor(*actor_inputs)
+        if not self.layout.discrete:
+            return outputs
+        return self.categorical.straight_through(outputs, self.gumbel_temperature)
 
     # --- numpy boundary ----------------------------------------------------------------------------------
     def advance_state(
@@ -303,19 +416,19 @@ class MultiAgentPolicy(BasePolicy):
         """The actor's inputs for (n_copies, n_agents, obs_dim) observations and the (advanced) state."""
         return (th.as_tensor(observation, dtype=th.float32, device=self.device).transpose(0, 1),)
 
-    def scaled_actions(
+    def actor_outputs(
         self,
         observation: np.ndarray,
         state: tuple[np.ndarray, ...] | None = None,
         episode_start: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """
-        The actors' actions in [-1, 1] for VecEnv observations.
+        The actors' outputs for VecEnv observations: actions in [-1, 1], or the logits of discrete actions.
 
         :param observation: (n_copies * n_agents, obs_dim) or (n_copies, n_agents, obs_dim)
         :param state: the policy state (sequence policies: the rolling windows), None at the start
         :param episode_start: (n_copies * n_agents,) or (n_copies,): where an episode starts (resets the state)
-        :return: actions (n_copies, n_agents, act_dim) and the new state
+        :return: actions (n_copies, n_agents, act_dim) or logits (n_copies, n_agents, act_width), and the new state
         """
         obs = np.asarray(observation, dtype=np.float32).reshape(-1, self.layout.n_agents, self.layout.max_obs_dim)
         state = self.advance_state(obs, state, episode_start)
@@ -325,21 +438,38 @@ class MultiAgentPolicy(BasePolicy):
 
     def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
         """
-        Map actions from [-1, 1] to each agent's own bounds.
+        Map actions from [-1, 1] to each agent's own bounds; discrete choices (0-based) to the env's actions
+        (gymnasium's ``start`` added).
 
         :param scaled_action: (..., n_agents, act_dim)
-        :return: actions in the env's units, same shape
+        :return: actions in the env's units, same shape (discrete: int64)
         """
+        if self.layout.discrete:
+            return (scaled_action + self._np_low).astype(np.int64) * self.action_mask.astype(np.int64)
         return self._np_low + 0.5 * (scaled_action + 1.0) * (self._np_high - self._np_low)
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
         """
-        Map actions from each agent's own bounds to [-1, 1].
+        Map actions from each agent's own bounds to [-1, 1]; discrete actions to 0-based choices.
 
         :param action: (..., n_agents, act_dim)
         :return: scaled actions, same shape
         """
+        if self.layout.discrete:
+            return ((action - self._np_low) * self.action_mask).astype(np.int64)
         return 2.0 * (action - self._np_low) / (self._np_high - self._np_low) - 1.0
+
+    def choices(self, logits: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """
+        The discrete choices of the actors' logits.
+
+        :param logits: (n_copies, n_agents, act_width)
+        :param deterministic: the argmax, or a sample of each categorical (from torch's generator)
+        :return: (n_copies, n_agents, max_act_dim) 0-based choices
+        """
+        logits_t = th.as_tensor(logits, device=self.device).transpose(0, 1)
+        noise = None if deterministic else sample_gumbel(logits_t.shape, logits_t)
+        return self.categorical.index(logits_t, noise).transpose(0, 1).cpu().numpy()
 
     # (ignore: for a dict observation the actions are a dict, where SB3's predict returns an array)
     def predict(  # type: ignore[override]
@@ -350,16 +480,19 @@ class MultiAgentPolicy(BasePolicy):
         deterministic: bool = False,
     ) -> tuple[np.ndarray | dict[str, np.ndarray], tuple[np.ndarray, ...] | None]:
         """
-        Actions of all agents (deterministic policies: ``deterministic`` changes nothing here; the
-        exploration noise is the algorithm's, during training).
+        Actions of all agents. Box actions are deterministic (``deterministic`` changes nothing; the exploration
+        noise is the algorithm's, during training); discrete ones are the argmax of the actors' logits with
+        ``deterministic=True``, else a sample of their categoricals.
 
         :param observation: the VecEnv's observations, (n_copies * n_agents, obs_dim), or one copy's
             ``{agent: obs}`` dict as a PettingZoo ``ParallelEnv`` returns it
         :param state: the policy state: None for MLP policies; for sequence policies the rolling window of each
             env copy and agent (None at the start)
         :param episode_start: where an episode starts, per slot or per copy (resets the window there)
-        :param deterministic: unused (the policies are deterministic)
-        :return: actions in the env's units, shaped like the observations (a dict for a dict), and the state
+        :param deterministic: for discrete actions, the argmax rather than a sample
+        :return: actions in the env's units, shaped like the observations (a dict for a dict), and the state.
+            Discrete actions are ints: (n_copies * n_agents,) where every agent's space is ``Discrete``, else
+            (n_copies * n_agents, max_act_dim)
         """
         self.set_training_mode(False)
         lay = self.layout
@@ -376,16 +509,27 @@ class MultiAgentPolicy(BasePolicy):
                         f"{dim}. Pass the observations the env returns."
                     )
                 padded[0, a, :dim] = value
-            scaled, state = self.scaled_actions(padded, state, episode_start)
-            actions = self.unscale_action(scaled)[0]
-            per_agent = zip(lay.agents, lay.act_dims, strict=True)
-            return {agent: actions[a, :dim] for a, (agent, dim) in enumerate(per_agent)}, state
+            actions, state = self._env_actions(padded, state, episode_start, deterministic)
+            return {agent: lay.env_action(a, actions[0, a]) for a, agent in enumerate(lay.agents)}, state
         obs = np.asarray(observation)
         if obs.shape[-1] != lay.max_obs_dim or obs.size % (lay.n_agents * lay.max_obs_dim) != 0:
             raise ValueError(
                 f"Observation of shape {obs.shape} does not fit {lay.n_agents} agents with observations of size "
                 f"{lay.max_obs_dim}: pass the VecEnv's observations, shaped (n_copies * n_agents, obs_dim)."
             )
-        scaled, state = self.scaled_actions(obs, state, episode_start)
-        actions = self.unscale_action(scaled)
-        return actions.reshape(-1, lay.max_act_dim).astype(np.float32), state
+        actions, state = self._env_actions(obs, state, episode_start, deterministic)
+        if not lay.discrete:
+            return actions.reshape(-1, lay.max_act_dim).astype(np.float32), state
+        return (actions.reshape(-1) if all(lay.act_scalar) else actions.reshape(-1, lay.max_act_dim)), state
+
+    def _env_actions(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None,
+        episode_start: np.ndarray | None,
+        deterministic: bool,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """The actions in the env's units, (n_copies, n_agents, max_act_dim), and the new state."""
+        outputs, state = self.actor_outputs(observation, state, episode_start)
+        scaled = self.choices(outputs, deterministic) if self.layout.discrete else outputs
+        return self.unscale_action(scaled), state

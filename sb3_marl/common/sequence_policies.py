@@ -13,8 +13,9 @@ import torch as th
 from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
+from sb3_marl.common.distributions import make_action_head
 from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
-from sb3_marl.common.torch_layers import AgentMlp, AgentSequenceExtractor
+from sb3_marl.common.torch_layers import AgentGrouping, AgentGroups, AgentMlp, AgentSequenceExtractor
 from sb3_marl.common.vec_env import AgentLayout
 
 #: the policy state of sequence policies: windows (n_copies, n_agents, seq_len, obs_dim) and mask (n_copies, seq_len)
@@ -24,14 +25,16 @@ WindowState = tuple[np.ndarray, np.ndarray]
 class SequenceActor(AgentNetwork):
     """
     The sequence actors of all agents: ``(windows, mask) -> actions`` with windows (n_agents, batch, seq_len,
-    obs_dim), mask (batch, seq_len) True on real steps, actions (n_agents, batch, act_dim) in [-1, 1], read from the
-    last (current) position of the window.
+    obs_dim), mask (batch, seq_len) True on real steps, actions (n_agents, batch, act_width) in [-1, 1] (discrete
+    actions: logits), read from the last (current) position of the window.
 
     :param layout: the agents' sizes
     :param kind: ``"lstm"``, ``"attention"`` or ``"transformer"``
     :param seq_len: window length
     :param net_arch: hidden layers of the MLP head after the sequence extractor
     :param activation_fn: activation of the head
+    :param groups: the agents that share one network (None: none do)
+    :param agent_id: shared networks read each agent's one-hot position in its group beside every observation
     :param extractor_kwargs: ``hidden_size``, ``n_heads``, ``ff_dim``, ``dropout``, ``n_layers``
     """
 
@@ -42,13 +45,17 @@ class SequenceActor(AgentNetwork):
         seq_len: int,
         net_arch: list[int],
         activation_fn: type[nn.Module],
+        groups: AgentGroups | None = None,
+        agent_id: bool = True,
         **extractor_kwargs: Any,
     ):
         super().__init__()
-        n = layout.n_agents
-        self.extractor = AgentSequenceExtractor(n, layout.max_obs_dim, seq_len, kind, **extractor_kwargs)
-        self.head = AgentMlp(n, self.extractor.features_dim, layout.max_act_dim, net_arch, activation_fn, True)
-        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+        groups = groups or AgentGroups.separate(layout.n_agents)
+        self.grouping = AgentGrouping(groups, agent_id=agent_id and groups.shared)
+        n, in_dim = groups.n_groups, layout.max_obs_dim + self.grouping.id_dim
+        self.extractor = AgentSequenceExtractor(n, in_dim, seq_len, kind, **extractor_kwargs)
+        self.head = AgentMlp(n, self.extractor.features_dim, layout.act_width, net_arch, activation_fn)
+        self.action_head = make_action_head(layout)
 
     def forward(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
         """
@@ -58,7 +65,10 @@ class SequenceActor(AgentNetwork):
         """
         if mask is None:
             mask = th.ones(windows.shape[1], windows.shape[2], dtype=th.bool, device=windows.device)
-        return self.head(self.extractor(windows, mask)) * self.action_mask
+        grouping = self.grouping
+        stacked_mask = mask.repeat(grouping.size, 1) if grouping.size > 1 else mask  # a group's agents along the batch
+        features = self.extractor(grouping.stack(grouping.with_id(windows)), stacked_mask)
+        return self.action_head(grouping.unstack(self.head(features)))
 
 
 class SequencePolicy(MultiAgentPolicy):
@@ -111,7 +121,10 @@ class SequencePolicy(MultiAgentPolicy):
 
     def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
-        return SequenceActor(self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, **extractor_kwargs)
+        groups = self.actor_groups
+        return SequenceActor(
+            self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, groups, self.agent_id, **extractor_kwargs
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -123,7 +136,9 @@ class SequencePolicy(MultiAgentPolicy):
         :param observation: windows (n_agents, batch, seq_len, obs_dim), every step real; or the current
             observations (n_agents, batch, obs_dim) alone, read as the first step of an episode (the window holds
             nothing else)
-        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim)
+        :param deterministic: for discrete actions, the argmax rather than a sample (Box actions are deterministic)
+        :return: scaled actions in [-1, 1], (n_agents, batch, act_dim); discrete ones one-hot (n_agents, batch,
+            act_width)
         """
         assert isinstance(observation, th.Tensor)  # the observation space is a Box: no dict observations
         if observation.dim() == 3:
@@ -132,8 +147,8 @@ class SequencePolicy(MultiAgentPolicy):
             windows[:, :, -1] = observation
             mask = th.zeros(batch, self.seq_len, dtype=th.bool, device=observation.device)
             mask[:, -1] = True
-            return self.actor(windows, mask)
-        return self.actor(observation)
+            return self._as_actions(self.actor(windows, mask), deterministic)
+        return self._as_actions(self.actor(observation), deterministic)
 
     def advance_state(
         self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None, episode_start: np.ndarray | None

@@ -2,6 +2,9 @@
 
 import itertools
 import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import torch as th
 from torch import nn
@@ -11,6 +14,147 @@ def _uniform_fan_in_(tensor: th.Tensor, fan_in: int) -> None:
     # nn.Linear's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), for each agent separately.
     bound = 1.0 / math.sqrt(fan_in) if fan_in > 0 else 0.0
     nn.init.uniform_(tensor, -bound, bound)
+
+
+#: the settings of ``share_parameters``: which networks the agents of a group share
+SHARE_PARAMETERS = ("none", "actors", "critics", "all")
+
+
+def default_group(agent: str) -> str:
+    """An agent's group by name: the prefix before a last ``_<number>`` (``adversary_0`` -> ``adversary``), else the name."""
+    match = re.fullmatch(r"(.+)_\d+", agent)
+    return match.group(1) if match else agent
+
+
+@dataclass(frozen=True)
+class AgentGroups:
+    """
+    Which agents share one network: ``group_of[a]`` is agent a's group, ``position[a]`` its place in the group
+    (groups in order of their first agent, agents in their env order).
+
+    :param names: the groups' names
+    :param group_of: each agent's group index
+    :param position: each agent's index within its group
+    """
+
+    names: tuple[str, ...]
+    group_of: tuple[int, ...]
+    position: tuple[int, ...]
+
+    @classmethod
+    def from_agents(cls, agents: Sequence[str], agent_groups: Mapping[str, Sequence[str]] | None = None) -> "AgentGroups":
+        """
+        :param agents: the agents' names, in env order
+        :param agent_groups: ``{group: [agent, ...]}`` covering every agent once; None: by name (:func:`default_group`)
+        :return: the groups
+        """
+        if agent_groups is None:
+            key = {agent: default_group(agent) for agent in agents}
+        else:
+            key = {agent: group for group, members in agent_groups.items() for agent in members}
+            listed = [agent for members in agent_groups.values() for agent in members]
+            unknown = sorted(set(listed) - set(agents))
+            repeated = sorted({agent for agent in listed if listed.count(agent) > 1})
+            missing = [agent for agent in agents if agent not in key]
+            if unknown or repeated or missing:
+                raise ValueError(
+                    f"agent_groups must name every agent of {list(agents)} exactly once: unknown {unknown}, listed more "
+                    f"than once {repeated}, missing {missing}."
+                )
+        names = tuple(dict.fromkeys(key[agent] for agent in agents))
+        group_of = tuple(names.index(key[agent]) for agent in agents)
+        position = tuple(group_of[:a].count(group_of[a]) for a in range(len(agents)))
+        return cls(names, group_of, position)
+
+    @classmethod
+    def separate(cls, n_agents: int) -> "AgentGroups":
+        """Every agent its own network (no sharing)."""
+        return cls(tuple(str(a) for a in range(n_agents)), tuple(range(n_agents)), (0,) * n_agents)
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.names)
+
+    @property
+    def size(self) -> int:
+        """The largest group's number of agents (smaller groups are padded to it when stacked)."""
+        return max(self.position) + 1
+
+    @property
+    def shared(self) -> bool:
+        """Whether some agents share a network."""
+        return self.size > 1
+
+
+class AgentGrouping(nn.Module):
+    """
+    Stacks the agents of each group along the batch, so that a group's shared network is one matrix product:
+    ``(replicas * n_agents, batch, ...) -> (replicas * n_groups, size * batch, ...)`` and back (``replicas``: the
+    critics per agent, each with its own weights). Without sharing both are the identity; with groups that are
+    contiguous runs of one size, views; otherwise one gather each, smaller groups padded with zero rows.
+
+    :param groups: the groups
+    :param replicas: how many networks each agent has (``n_critics``)
+    :param agent_id: append each agent's one-hot position in its group to the inputs (:meth:`with_id`)
+    """
+
+    gather_index: th.Tensor
+    scatter_index: th.Tensor
+    ids: th.Tensor
+
+    def __init__(self, groups: AgentGroups, replicas: int = 1, agent_id: bool = False):
+        super().__init__()
+        self.groups, self.replicas = groups, replicas
+        self.n_agents, self.size = len(groups.group_of), groups.size
+        self.id_dim = self.size if agent_id else 0
+        n_groups, size = groups.n_groups, self.size
+        slots = [groups.group_of[a] * size + groups.position[a] for a in range(self.n_agents)]
+        self.identity = not groups.shared
+        self.view_only = slots == list(range(self.n_agents)) and n_groups * size == self.n_agents
+        # slot (r, g, p) <- row (r, a) of the input; padding slots read the zero row appended at the end
+        gather = th.full((replicas, n_groups * size), replicas * self.n_agents, dtype=th.long)
+        scatter = th.empty(replicas, self.n_agents, dtype=th.long)
+        for r in range(replicas):
+            for a, slot in enumerate(slots):
+                gather[r, slot] = r * self.n_agents + a
+                scatter[r, a] = r * n_groups * size + slot
+        self.register_buffer("gather_index", gather.view(-1), persistent=False)
+        self.register_buffer("scatter_index", scatter.view(-1), persistent=False)
+        ids = th.zeros(self.n_agents, 1, self.id_dim)
+        if agent_id:
+            ids[th.arange(self.n_agents), 0, th.as_tensor(groups.position)] = 1.0
+        self.register_buffer("ids", ids, persistent=False)
+
+    def with_id(self, x: th.Tensor) -> th.Tensor:
+        """
+        :param x: (m * n_agents, batch, ..., features), agent-major within each of the m blocks
+        :return: (m * n_agents, batch, ..., features + id_dim), each agent's one-hot position appended (if ``agent_id``)
+        """
+        if not self.id_dim:
+            return x
+        ids = self.ids.repeat(x.shape[0] // self.n_agents, 1, 1)
+        ids = ids.view(x.shape[0], 1, *([1] * (x.dim() - 3)), self.id_dim).expand(*x.shape[:-1], self.id_dim)
+        return th.cat([x, ids], dim=-1)
+
+    def stack(self, x: th.Tensor) -> th.Tensor:
+        """:param x: (replicas * n_agents, batch, ...); :return: (replicas * n_groups, size * batch, ...)"""
+        if self.identity:
+            return x
+        rows, batch, rest = x.shape[0], x.shape[1], x.shape[2:]
+        n_groups = self.groups.n_groups
+        if self.view_only:
+            return x.reshape(rows // self.size, self.size * batch, *rest)
+        padded = th.cat([x, x.new_zeros(1, batch, *rest)])
+        return padded[self.gather_index].view(self.replicas * n_groups, self.size * batch, *rest)
+
+    def unstack(self, y: th.Tensor) -> th.Tensor:
+        """:param y: (replicas * n_groups, size * batch, ...); :return: (replicas * n_agents, batch, ...)"""
+        if self.identity:
+            return y
+        batch = y.shape[1] // self.size
+        rest = y.shape[2:]
+        slots = y.reshape(y.shape[0] * self.size, batch, *rest)
+        return slots if self.view_only else slots[self.scatter_index]
 
 
 class AgentLinear(nn.Module):
@@ -50,7 +194,6 @@ class AgentMlp(nn.Module):
     :param out_dim: output size
     :param net_arch: hidden layer sizes
     :param activation_fn: activation between layers
-    :param squash_output: apply ``tanh`` to the output (actors act in [-1, 1])
     """
 
     def __init__(
@@ -60,13 +203,11 @@ class AgentMlp(nn.Module):
         out_dim: int,
         net_arch: list[int],
         activation_fn: type[nn.Module] = nn.ReLU,
-        squash_output: bool = False,
     ):
         super().__init__()
         sizes = [in_dim, *net_arch, out_dim]
         self.layers = nn.ModuleList(AgentLinear(n_groups, i, o) for i, o in itertools.pairwise(sizes))
         self.activation = activation_fn()
-        self.squash_output = squash_output
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         last = len(self.layers) - 1
@@ -74,7 +215,7 @@ class AgentMlp(nn.Module):
             x = layer(x)
             if i < last:
                 x = self.activation(x)
-        return th.tanh(x) if self.squash_output else x
+        return x
 
 
 class AgentCriticInput(nn.Module):
@@ -113,16 +254,19 @@ class AgentCriticInput(nn.Module):
         out = x @ self.shared_weight.view(x.shape[1], -1)  # (batch, n_groups * out)
         return out.view(batch, self.n_groups, self.out_features).transpose(0, 1)
 
-    def forward(self, shared: th.Tensor | None, own: th.Tensor | None) -> th.Tensor:
+    def forward(self, shared: th.Tensor | None, own: th.Tensor | None, repeat: int = 1) -> th.Tensor:
         """
         :param shared: (batch, shared_dim) or None when ``shared_dim`` is 0
-        :param own: (n_groups, batch, own_dim) or None when ``own_dim`` is 0
-        :return: (n_groups, batch, out)
+        :param own: (n_groups, repeat * batch, own_dim) or None when ``own_dim`` is 0
+        :param repeat: how many rows of ``own`` (agents stacked along the batch) each shared row serves
+        :return: (n_groups, repeat * batch, out)
         """
         if shared is None:
             assert own is not None and self.own_weight is not None, "an input needs a shared or an own part"
             return th.baddbmm(self.bias, own, self.own_weight)
         out = self.shared(shared) + self.bias
+        if repeat > 1:
+            out = out.repeat(1, repeat, 1)
         if own is None:
             return out
         assert self.own_weight is not None, "an own input part needs own_dim > 0"

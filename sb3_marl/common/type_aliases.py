@@ -10,7 +10,7 @@ class MultiAgentReplayBufferSamples(NamedTuple):
     A batch of joint transitions, agent-major so that agent-batched networks read it without a transpose.
 
     - observations, next_observations: (n_agents, batch, obs_dim)
-    - actions: (n_agents, batch, act_dim), scaled to [-1, 1]
+    - actions: (n_agents, batch, act_width), scaled to [-1, 1]; discrete actions one-hot
     - states, next_states: (batch, state_dim)
     - dones: (n_agents, batch), 1 where the agent's episode terminated (not where it was truncated)
     - rewards: (n_agents, batch)

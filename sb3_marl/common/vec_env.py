@@ -38,13 +38,20 @@ class AgentLayout:
 
     :param agents: agent names, in the env's ``possible_agents`` order
     :param obs_dims: true observation size of each agent (observations are zero-padded to the largest)
-    :param act_dims: true action size of each agent (actions are padded to the largest)
-    :param act_low: lower action bound of each agent, one tuple of ``act_dims[a]`` floats per agent
-    :param act_high: upper action bound of each agent
+    :param act_dims: true action size of each agent (actions are padded to the largest): a Box's size, or the number of
+        sub-actions of a discrete action (1 for ``Discrete``, ``len(nvec)`` for ``MultiDiscrete``)
+    :param act_low: lower action bound of each agent, one tuple of ``act_dims[a]`` floats per agent (discrete: the
+        smallest action of each sub-action, gymnasium's ``start``)
+    :param act_high: upper action bound of each agent (discrete: the largest action of each sub-action)
     :param state_dim: size of the global state
     :param has_state: whether the state is the env's ``state()``, stored beside the observations; False where the
         env has none, or its ``state()`` is exactly the joint observation (the concatenated true observations, in
         agent order), which the buffer then rebuilds from the stored observations instead of storing it twice
+    :param act_nvec: for discrete actions, the number of choices of each sub-action of each agent (``Discrete(n)``:
+        ``(n,)``); empty for Box actions. The networks read a discrete action as one-hot blocks of
+        :attr:`n_choices` entries per sub-action (:attr:`act_width` in all)
+    :param act_scalar: for discrete actions, whether each agent's space is ``Discrete`` (the env takes an int)
+        rather than ``MultiDiscrete`` (an array)
     """
 
     agents: tuple[str, ...]
@@ -54,10 +61,27 @@ class AgentLayout:
     act_high: tuple[tuple[float, ...], ...]
     state_dim: int
     has_state: bool
+    act_nvec: tuple[tuple[int, ...], ...] = ()
+    act_scalar: tuple[bool, ...] = ()
 
     @property
     def n_agents(self) -> int:
         return len(self.agents)
+
+    @property
+    def discrete(self) -> bool:
+        """Whether the agents' actions are discrete (``Discrete`` or ``MultiDiscrete``)."""
+        return bool(self.act_nvec)
+
+    @property
+    def n_choices(self) -> int:
+        """The one-hot block size of a discrete sub-action: the most choices of any (1 for Box actions)."""
+        return max((n for nvec in self.act_nvec for n in nvec), default=1)
+
+    @property
+    def act_width(self) -> int:
+        """The width of an action as the networks read it: the Box's size, or the one-hot blocks of discrete actions."""
+        return self.max_act_dim * self.n_choices if self.discrete else self.max_act_dim
 
     @property
     def max_obs_dim(self) -> int:
@@ -80,18 +104,58 @@ class AgentLayout:
 
     def action_mask(self) -> np.ndarray:
         """
-        :return: (n_agents, max_act_dim) with 1 on each agent's real action entries, 0 on padding
+        :return: (n_agents, act_width) with 1 on each agent's real action entries (discrete: its real choices), 0 on
+            padding
         """
-        mask = np.zeros((self.n_agents, self.max_act_dim), dtype=np.float32)
+        mask = np.zeros((self.n_agents, self.act_width), dtype=np.float32)
         for a, dim in enumerate(self.act_dims):
-            mask[a, :dim] = 1.0
+            if not self.discrete:
+                mask[a, :dim] = 1.0
+                continue
+            for j, n in enumerate(self.act_nvec[a]):
+                mask[a, j * self.n_choices : j * self.n_choices + n] = 1.0
         return mask
 
+    def entry_mask(self) -> np.ndarray:
+        """
+        :return: (n_agents, max_act_dim) True on each agent's real entries of the env's actions (Box entries or
+            discrete sub-actions), False on padding
+        """
+        return np.arange(self.max_act_dim) < np.asarray(self.act_dims)[:, None]
+
+    def padded_nvec(self) -> np.ndarray:
+        """
+        :return: (n_agents, max_act_dim) the choices of each discrete sub-action; 1 on padded sub-actions
+        """
+        nvec = np.ones((self.n_agents, self.max_act_dim), dtype=np.int64)
+        for a, choices in enumerate(self.act_nvec):
+            nvec[a, : len(choices)] = choices
+        return nvec
+
     def describe(self) -> str:
+        if self.discrete:
+            actions = f"discrete actions {[list(n) for n in self.act_nvec]}"
+        else:
+            actions = f"action sizes {list(self.act_dims)}"
         return (
             f"{self.n_agents} agents {list(self.agents)}, observation sizes {list(self.obs_dims)}, "
-            f"action sizes {list(self.act_dims)}, state size {self.state_dim}"
+            f"{actions}, state size {self.state_dim}"
         )
+
+    def env_action(self, agent: int, row: np.ndarray) -> Any:
+        """
+        One agent's action as its env takes it.
+
+        :param agent: the agent's index
+        :param row: its padded action (``max_act_dim`` entries)
+        :return: the Box action, the ``Discrete`` int, or the ``MultiDiscrete`` array
+        """
+        dim = self.act_dims[agent]
+        if not self.discrete:
+            return row[:dim]
+        if self.act_scalar[agent]:
+            return int(row[0])
+        return row[:dim].astype(np.int64)
 
     @classmethod
     def from_env(cls, env: ParallelEnv, observations: dict[str, Any] | None = None) -> "AgentLayout":
@@ -104,35 +168,93 @@ class AgentLayout:
         """
         agents = tuple(env.possible_agents)
         obs_dims, act_dims, act_low, act_high = [], [], [], []
+        act_nvec, act_scalar = [], []
+        kinds = {agent: _action_kind(agent, env.action_space(agent)) for agent in agents}
+        if len(set(kinds.values())) > 1:
+            raise TypeError(
+                f"The agents' actions mix Box and discrete spaces ({ {a: str(env.action_space(a)) for a in agents} }); "
+                "all agents need continuous Box actions, or all discrete (Discrete / MultiDiscrete) ones."
+            )
         for agent in agents:
             obs_space = env.observation_space(agent)
             act_space = env.action_space(agent)
-            if not isinstance(act_space, spaces.Box):
+            if kinds[agent] == "discrete":
+                scalar = isinstance(act_space, spaces.Discrete)
+                nvec = (int(act_space.n),) if scalar else tuple(int(n) for n in np.asarray(act_space.nvec).ravel())
+                start = np.atleast_1d(np.asarray(act_space.start)).ravel()
+                obs_dims.append(_obs_dim(agent, obs_space))
+                act_dims.append(len(nvec))
+                act_low.append(tuple(float(x) for x in start))
+                act_high.append(tuple(float(x + n - 1) for x, n in zip(start, nvec, strict=True)))
+                act_nvec.append(nvec)
+                act_scalar.append(scalar)
+                continue
+            if len(act_space.shape) != 1:
                 raise TypeError(
-                    f"Agent {agent!r} has action space {act_space}; these algorithms need continuous Box actions. "
-                    "Use the env's continuous version (for MPE: `continuous_actions=True`)."
-                )
-            if not isinstance(obs_space, spaces.Box):
-                raise TypeError(
-                    f"Agent {agent!r} has observation space {obs_space}; a flat Box is needed (Dict and Tuple "
-                    "observations are not supported). Flatten it first, e.g. with "
-                    "`supersuit.flatten_v0` or `gymnasium.spaces.flatten`."
-                )
-            if len(obs_space.shape) != 1 or len(act_space.shape) != 1:
-                raise TypeError(
-                    f"Agent {agent!r} has observation shape {obs_space.shape} and action shape {act_space.shape}; "
-                    "1-D Box spaces are needed. Flatten them first (e.g. `supersuit.flatten_v0`)."
+                    f"Agent {agent!r} has action shape {act_space.shape}; 1-D Box spaces are needed. Flatten them "
+                    "first (e.g. `supersuit.flatten_v0`)."
                 )
             if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
                 raise ValueError(f"Agent {agent!r} has unbounded actions {act_space}; finite bounds are needed.")
-            obs_dims.append(int(obs_space.shape[0]))
+            obs_dims.append(_obs_dim(agent, obs_space))
             act_dims.append(int(act_space.shape[0]))
             act_low.append(tuple(float(x) for x in act_space.low))
             act_high.append(tuple(float(x) for x in act_space.high))
         state = _env_state(env)
         has_state = state is not None and not _state_is_joint_observation(env, state, observations)
         state_dim = int(np.prod(state.shape)) if state is not None else int(sum(obs_dims))
-        return cls(agents, tuple(obs_dims), tuple(act_dims), tuple(act_low), tuple(act_high), state_dim, has_state)
+        return cls(
+            agents,
+            tuple(obs_dims),
+            tuple(act_dims),
+            tuple(act_low),
+            tuple(act_high),
+            state_dim,
+            has_state,
+            tuple(act_nvec),
+            tuple(act_scalar),
+        )
+
+    def vec_action_space(self) -> spaces.Space:
+        """
+        The VecEnv's action space, which holds every agent's (padded) action: a Box over all agents' bounds,
+        ``Discrete`` of the most choices where every agent's space is ``Discrete``, else ``MultiDiscrete``.
+        """
+        low, high = self.padded_bounds()
+        if not self.discrete:
+            return spaces.Box(low=low.min(axis=0), high=high.max(axis=0), dtype=np.float32)
+        start = low.min(axis=0).astype(np.int64)
+        nvec = high.max(axis=0).astype(np.int64) - start + 1
+        if all(self.act_scalar):
+            return spaces.Discrete(int(nvec[0]), start=int(start[0]))
+        return spaces.MultiDiscrete(nvec, start=start)
+
+
+def _action_kind(agent: str, space: spaces.Space) -> str:
+    """``"box"`` or ``"discrete"``; a clear error for any other action space."""
+    if isinstance(space, spaces.Box):
+        return "box"
+    if isinstance(space, spaces.Discrete) or (isinstance(space, spaces.MultiDiscrete) and np.asarray(space.nvec).ndim == 1):
+        return "discrete"
+    raise TypeError(
+        f"Agent {agent!r} has action space {space}; these algorithms take Box, Discrete or 1-D MultiDiscrete actions."
+    )
+
+
+def _obs_dim(agent: str, space: spaces.Space) -> int:
+    """The size of a flat Box observation; a clear error for any other observation space."""
+    if not isinstance(space, spaces.Box):
+        raise TypeError(
+            f"Agent {agent!r} has observation space {space}; a flat Box is needed (Dict and Tuple "
+            "observations are not supported). Flatten it first, e.g. with "
+            "`supersuit.flatten_v0` or `gymnasium.spaces.flatten`."
+        )
+    if len(space.shape) != 1:
+        raise TypeError(
+            f"Agent {agent!r} has observation shape {space.shape}; 1-D Box spaces are needed. Flatten them first "
+            "(e.g. `supersuit.flatten_v0`)."
+        )
+    return int(space.shape[0])
 
 
 def _state_is_joint_observation(env: ParallelEnv, state: np.ndarray, observations: dict[str, Any] | None) -> bool:
@@ -208,10 +330,8 @@ class MultiAgentVecEnv(VecEnv):
         self.n_copies = len(self.envs)
         self.n_agents = lay.n_agents
         self.agents = lay.agents
-        low, high = lay.padded_bounds()
         observation_space = _padded_obs_space(first, lay)
-        action_space = spaces.Box(low=low.min(axis=0), high=high.max(axis=0), dtype=np.float32)
-        super().__init__(self.n_copies * self.n_agents, observation_space, action_space)
+        super().__init__(self.n_copies * self.n_agents, observation_space, lay.vec_action_space())
         self._copy_seeds: list[int | None] = [None] * self.n_copies
         self._obs = np.zeros((self.n_copies, self.n_agents, lay.max_obs_dim), dtype=np.float32)
         self._states = np.zeros((self.n_copies, lay.state_dim), dtype=np.float32)
@@ -326,7 +446,7 @@ class MultiAgentVecEnv(VecEnv):
         dones = np.zeros((self.n_copies, n_agents), dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for c, env in enumerate(self.envs):
-            acts = {agent: self._actions[c, a, : lay.act_dims[a]] for a, agent in enumerate(self.agents)}
+            acts = {agent: lay.env_action(a, self._actions[c, a]) for a, agent in enumerate(self.agents)}
             obs, rew, term, trunc, info = env.step(acts)
             for a, agent in enumerate(self.agents):
                 rewards[c, a] = rew.get(agent, 0.0)

@@ -217,7 +217,7 @@ class FACMAC(MATD3):
         return losses.sum(), losses.numel()
 
     def _actor_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
-        actions = self.actor(*data.actor_inputs)
+        actions = self.policy.train_actions(*data.actor_inputs)
         if not self.mixer_in_use:
             # Eq. 14: each actor follows its own local critic.
             q = self.critic.local(data.observations, data.states, actions)

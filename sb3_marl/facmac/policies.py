@@ -7,6 +7,7 @@ from torch import nn
 
 from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
+from sb3_marl.common.torch_layers import AgentGroups
 from sb3_marl.common.vec_env import AgentLayout
 
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
@@ -74,6 +75,8 @@ class FactoredCritic(AgentNetwork):
     :param mixer: see :class:`MixingNetwork`
     :param mixing_embed_dim: width of the mixing layer
     :param hypernet_dim: hidden width of the hypernetworks
+    :param groups: the agents that share their utility network (None: none do)
+    :param agent_id: shared utilities read each agent's one-hot position in its group
     """
 
     def __init__(
@@ -84,9 +87,11 @@ class FactoredCritic(AgentNetwork):
         mixer: str = "nonmonotonic",
         mixing_embed_dim: int = 32,
         hypernet_dim: int = 64,
+        groups: AgentGroups | None = None,
+        agent_id: bool = True,
     ):
         super().__init__()
-        self.utilities = MultiAgentCritic(layout, "local", net_arch, activation_fn, n_critics=1)
+        self.utilities = MultiAgentCritic(layout, "local", net_arch, activation_fn, 1, groups, agent_id)
         self.mixer = MixingNetwork(layout.n_agents, layout.state_dim, mixer, mixing_embed_dim, hypernet_dim)
 
     def forward(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
@@ -160,7 +165,9 @@ class FACMACPolicy(MultiAgentPolicy):
         return self.critic_kwargs["mixer"]
 
     def _make_critic(self, net_arch: list[int]) -> AgentNetwork:
-        return FactoredCritic(self.layout, net_arch, self.activation_fn, **self.critic_kwargs)
+        return FactoredCritic(
+            self.layout, net_arch, self.activation_fn, **self.critic_kwargs, groups=self.critic_groups, agent_id=self.agent_id
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

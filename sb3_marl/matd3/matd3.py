@@ -54,6 +54,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param n_critics: Q-functions per agent (the TD target takes their minimum)
     :param policy_delay: critic updates per actor (and target) update
     :param target_policy_noise: standard deviation of the target smoothing noise, in the scaled action space [-1, 1]
+        (discrete actions: the scale of Gumbel noise on the target logits, see :meth:`_target_actions`)
     :param target_noise_clip: the smoothing noise is clipped to [-clip, clip]
     :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)
     :param stats_window_size: number of episodes that the rollout statistics average over
@@ -152,12 +153,19 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         return {"critic_input": self.critic_input, "n_critics": self.n_critics}
 
     def _target_actions(self, next_actor_inputs: tuple[th.Tensor, ...]) -> th.Tensor:
-        """The target policies' actions, with TD3's clipped smoothing noise when ``target_policy_noise > 0``."""
-        actions = self.actor_target(*next_actor_inputs)
+        """
+        The target policies' actions, with TD3's clipped smoothing noise when ``target_policy_noise > 0``. Discrete
+        actions are the one-hot argmax of the target logits; their smoothing puts the noise on the logits: Gumbel
+        noise times ``target_policy_noise``, clipped to ``target_noise_clip`` (Gumbel noise unscaled and unclipped
+        would sample the target policy's categorical).
+        """
+        outputs = self.actor_target(*next_actor_inputs)
+        if self.agent_layout is not None and self.agent_layout.discrete:
+            return self.policy.categorical.greedy(outputs, self.target_policy_noise, self.target_noise_clip)
         if self.target_policy_noise > 0:
-            noise = (th.randn_like(actions) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
-            actions = (actions + noise).clamp(-1.0, 1.0) * self.actor.action_mask
-        return actions
+            noise = (th.randn_like(outputs) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
+            outputs = (outputs + noise).clamp(-1.0, 1.0) * self.policy.action_head.action_mask
+        return outputs
 
     def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
         """
@@ -177,7 +185,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         :return: the actors' loss (agent a's action from its policy, the others' from the buffer, judged by a's
             first critic), and the number of per-agent losses it sums
         """
-        policy_actions = self.actor(*data.actor_inputs)
+        policy_actions = self.policy.train_actions(*data.actor_inputs)
         q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
         return -q_policy.mean(dim=1).sum(), q_policy.shape[0]
 

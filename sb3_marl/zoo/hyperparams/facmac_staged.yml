@@ -63,3 +63,17 @@ tunnel:  # paper Table 6: batch 128
   batch_size: 128
   env_kwargs:
     max_cycles: 100
+
+# mpe2's envs with their own discrete actions (Discrete(n): the actors are Gumbel-softmax ones) and their own
+# 25-step episodes, with the common settings above. `--env-kwargs continuous_actions:True` gives Box actions.
+# FACMAC learns one team value: spread with its global reward only (local_ratio 0); the others are competitive.
+default-discrete: &discrete
+  <<: *paper
+  env_kwargs:
+    continuous_actions: false
+
+simple_spread_v4:
+  <<: *discrete
+  env_kwargs:
+    continuous_actions: false
+    local_ratio: 0.0

@@ -71,3 +71,34 @@ simple-tunnel-6a:  # paper Table 7: batch 32, critic lr 0.001
   critic_learning_rate: !!float 0.001
   env_kwargs:
     max_cycles: 100
+
+# mpe2's envs with their own discrete actions (Discrete(n): the actors are Gumbel-softmax ones) and their own
+# 25-step episodes, with the common settings above. `--env-kwargs continuous_actions:True` gives Box actions.
+default-discrete: &discrete
+  <<: *paper
+  env_kwargs:
+    continuous_actions: false
+
+simple_adversary_v3:
+  <<: *discrete
+
+simple_crypto_v3:
+  <<: *discrete
+
+simple_push_v3:
+  <<: *discrete
+
+simple_reference_v3:
+  <<: *discrete
+
+simple_speaker_listener_v4:
+  <<: *discrete
+
+simple_spread_v4:
+  <<: *discrete
+
+simple_tag_v4:
+  <<: *discrete
+
+simple_world_comm_v3:
+  <<: *discrete

@@ -1,0 +1,150 @@
+"""What the actors' outputs mean: bounded continuous actions, or logits of discrete ones (Gumbel-softmax).
+
+A discrete action of an agent is ``max_act_dim`` sub-actions (1 for ``Discrete``, ``len(nvec)`` for
+``MultiDiscrete``; agents with fewer are padded), each read by the networks as a one-hot block of ``n_choices``
+entries (the most choices of any sub-action; an agent's extra choices are padding, never chosen). So an actor
+outputs ``(n_agents, batch, max_act_dim * n_choices)`` logits and a critic reads one-hot vectors of that width.
+"""
+
+import numpy as np
+import torch as th
+from torch import nn
+
+from sb3_marl.common.vec_env import AgentLayout
+
+#: the logit of a padded choice: never chosen, and softmax gives it a weight of exactly 0 (exp underflows)
+PADDED_LOGIT = -1e9
+
+
+def one_hot_actions(index: th.Tensor, n_choices: int, sub_mask: th.Tensor) -> th.Tensor:
+    """
+    One-hot blocks of discrete actions.
+
+    :param index: (..., max_act_dim) the choice of each sub-action (0-based)
+    :param n_choices: the block size
+    :param sub_mask: broadcastable to ``index``: 1 on real sub-actions, 0 on padded ones (their block stays 0)
+    :return: (..., max_act_dim * n_choices) floats
+    """
+    blocks = nn.functional.one_hot(index.long(), n_choices).to(sub_mask.dtype) * sub_mask.unsqueeze(-1)
+    return blocks.flatten(-2)
+
+
+def sample_gumbel(shape: tuple[int, ...], like: th.Tensor) -> th.Tensor:
+    """Standard Gumbel noise, ``-log(-log(U))``, from torch's generator."""
+    uniform = th.rand(shape, dtype=like.dtype, device=like.device)
+    return -th.log((-th.log(uniform.clamp_min(1e-20))).clamp_min(1e-20))
+
+
+class BoxActions(nn.Module):
+    """
+    The output of actors of Box actions: ``tanh`` of the last layer, in [-1, 1], with padded entries 0.
+
+    :param layout: the agents' sizes
+    """
+
+    action_mask: th.Tensor
+
+    def __init__(self, layout: AgentLayout):
+        super().__init__()
+        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """:param x: (n_agents, batch, act_dim) the last layer's output"""
+        return th.tanh(x) * self.action_mask
+
+
+class CategoricalActions(nn.Module):
+    """
+    The output of actors of discrete actions: logits, with padded choices at :data:`PADDED_LOGIT`; and the ways
+    to turn logits into the one-hot actions the critics read.
+
+    :param layout: the agents' sizes (discrete)
+    """
+
+    action_mask: th.Tensor
+    sub_mask: th.Tensor
+
+    def __init__(self, layout: AgentLayout):
+        super().__init__()
+        if not layout.discrete:
+            raise ValueError(f"CategoricalActions is for discrete actions; the layout has {layout.describe()}.")
+        n, self.n_sub, self.n_choices = layout.n_agents, layout.max_act_dim, layout.n_choices
+        mask = th.as_tensor(layout.action_mask()).view(n, 1, self.n_sub, self.n_choices)
+        self.register_buffer("action_mask", mask.flatten(-2), persistent=False)  # (n_agents, 1, width)
+        sub_mask = th.as_tensor(layout.entry_mask(), dtype=mask.dtype).unsqueeze(1)
+        self.register_buffer("sub_mask", sub_mask, persistent=False)  # (n_agents, 1, n_sub)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """:param x: (n_agents, batch, width) the last layer's output; :return: the logits, padded choices masked"""
+        return x.masked_fill(self.action_mask == 0, PADDED_LOGIT)
+
+    def _blocks(self, logits: th.Tensor) -> th.Tensor:
+        return logits.unflatten(-1, (self.n_sub, self.n_choices))
+
+    def one_hot(self, index: th.Tensor) -> th.Tensor:
+        """:param index: (n_agents, batch, n_sub) choices; :return: their one-hot actions (n_agents, batch, width)"""
+        return one_hot_actions(index, self.n_choices, self.sub_mask)
+
+    def index(self, logits: th.Tensor, noise: th.Tensor | None = None) -> th.Tensor:
+        """
+        :param logits: (n_agents, batch, width)
+        :param noise: added to the logits first (Gumbel noise: a sample of the categorical), or None (the argmax)
+        :return: (n_agents, batch, n_sub) the chosen choice of each sub-action (0 on padded sub-actions)
+        """
+        blocks = self._blocks(logits if noise is None else logits + noise)
+        return blocks.argmax(dim=-1) * self.sub_mask.long()
+
+    def greedy(self, logits: th.Tensor, noise_scale: float = 0.0, noise_clip: float = 0.0) -> th.Tensor:
+        """
+        The one-hot argmax; with ``noise_scale > 0``, of the logits plus clipped Gumbel noise (MATD3's target policy
+        smoothing for discrete actions: ``noise_scale`` 1 and no clip would sample the target policy's categorical).
+
+        :param logits: (n_agents, batch, width)
+        :param noise_scale: scale of the Gumbel noise on the logits
+        :param noise_clip: the scaled noise is clipped to [-clip, clip] (0: no clip)
+        :return: one-hot actions, (n_agents, batch, width)
+        """
+        noise = None
+        if noise_scale > 0:
+            noise = sample_gumbel(logits.shape, logits) * noise_scale
+            if noise_clip > 0:
+                noise = noise.clamp(-noise_clip, noise_clip)
+        return self.one_hot(self.index(logits, noise))
+
+    def sample(self, logits: th.Tensor) -> th.Tensor:
+        """A one-hot sample of the categorical of each sub-action (the Gumbel-max trick), (n_agents, batch, width)."""
+        return self.one_hot(self.index(logits, sample_gumbel(logits.shape, logits)))
+
+    def straight_through(self, logits: th.Tensor, temperature: float, gumbel: th.Tensor | None = None) -> th.Tensor:
+        """
+        The straight-through Gumbel-softmax (Jang et al., 2017): a hard one-hot sample forward, the gradient of the
+        relaxed sample ``softmax((logits + g) / temperature)`` backward.
+
+        :param logits: (n_agents, batch, width)
+        :param temperature: the relaxation's temperature (lower: closer to the hard sample, noisier gradients)
+        :param gumbel: the Gumbel noise ``g`` (None: drawn from torch's generator)
+        :return: one-hot actions whose gradient is the relaxed sample's, (n_agents, batch, width)
+        """
+        g = sample_gumbel(logits.shape, logits) if gumbel is None else gumbel
+        soft = th.softmax(self._blocks(logits + g) / temperature, dim=-1).flatten(-2) * self.action_mask
+        hard = self.one_hot(self.index(logits, g))
+        return soft + (hard - soft).detach()
+
+
+def make_action_head(layout: AgentLayout) -> BoxActions | CategoricalActions:
+    """The actors' output layer for the layout's actions."""
+    return CategoricalActions(layout) if layout.discrete else BoxActions(layout)
+
+
+def sample_choices(logits: np.ndarray, layout: AgentLayout, rng: np.random.Generator) -> np.ndarray:
+    """
+    Samples of the actors' categoricals for acting (the Gumbel-max trick), from a numpy generator.
+
+    :param logits: (..., n_agents, width) with padded choices at :data:`PADDED_LOGIT`
+    :param layout: the agents' sizes
+    :param rng: the generator
+    :return: (..., n_agents, max_act_dim) the choices (0 on padded sub-actions)
+    """
+    blocks = logits.reshape(*logits.shape[:-1], layout.max_act_dim, layout.n_choices)
+    choices = np.argmax(blocks + rng.gumbel(size=blocks.shape).astype(np.float32), axis=-1)
+    return choices * layout.entry_mask()
