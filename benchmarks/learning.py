@@ -102,7 +102,8 @@ def main() -> None:
     for item in args.set:
         key, value = item.split("=", 1)
         hyperparams[key] = type(hyperparams[key])(float(value)) if key in hyperparams else float(value)
-    meta = {"seed": args.seed, "discrete": args.discrete, "hyperparams": {k: v for k, v in hyperparams.items() if k != "policy_kwargs"}}
+    listed = {k: v for k, v in hyperparams.items() if k != "policy_kwargs"}
+    meta = {"seed": args.seed, "discrete": args.discrete, "hyperparams": listed}
 
     def env_fn():
         return spread_env(args.discrete)

@@ -10,7 +10,10 @@ batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N
   and the soft updates;
 - a profile of one env step: env, action selection, buffer add, buffer sample.
 
-Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000]``
+With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode (the modes alternate within
+a repeat, so drift hits them alike), and the update time of each mode is also given as a ratio to the first mode's.
+
+Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000] [--share none all]``
 """
 
 import argparse
@@ -19,6 +22,7 @@ import os
 import platform
 import statistics
 import time
+from collections import defaultdict
 
 import numpy as np
 import torch as th
@@ -38,8 +42,11 @@ def make_env(n_agents: int, local_ratio: float):
     )
 
 
-def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None, **kwargs):
-    """The model of the benchmark setting, trained ``warmup`` steps (on mpe2 spread unless ``env`` is given)."""
+def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None, share: str = "none", **kwargs):
+    """
+    The model of the benchmark setting, trained ``warmup`` steps (on mpe2 spread unless ``env`` is given), with
+    ``share_parameters=share``.
+    """
     model = algo(
         policy,
         # FACMAC needs the team reward: spread's global reward only.
@@ -48,7 +55,7 @@ def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None,
         learning_starts=BATCH,
         train_freq=1,
         gradient_steps=1,
-        policy_kwargs={"net_arch": [HIDDEN, HIDDEN]},
+        policy_kwargs={"net_arch": [HIDDEN, HIDDEN], "share_parameters": share},
         seed=0,
         **kwargs,
     )
@@ -219,6 +226,9 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=300, help="updates timed per update measurement")
     parser.add_argument("--out", default="benchmarks/results/throughput.jsonl")
     parser.add_argument("--guard-cost", action="store_true", help="only time the VecEnv's non-finite checks, on vs off")
+    parser.add_argument(
+        "--share", nargs="+", default=["none"], choices=["none", "actors", "critics", "all"], help="share_parameters modes"
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
     if args.guard_cost:
@@ -238,39 +248,51 @@ def main() -> None:
     }
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     print(f"torch {th.__version__}, {th.get_num_threads()} thread, {platform.processor() or platform.machine()}")
-    print(f"{'algo':13s} {'N':>2s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} {'ratio':>5s}  profile ms/step")
+    print(
+        f"{'algo':13s} {'N':>2s} {'share':7s} {'params':>7s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} "
+        f"{'ratio':>5s} {'vs ' + args.share[0]:>8s}  profile ms/step"
+    )
     for n_agents in args.agents:
         obs_dim = 6 * n_agents
         for name in args.algos:
-            rates, updates, floors, profiles = [], [], [], []
+            runs: dict[str, dict[str, list]] = {mode: defaultdict(list) for mode in args.share}
             for _ in range(args.repeats):
-                algo, kwargs = algos[name]
-                model = build(algo, n_agents, warmup=BATCH + 100, **kwargs)
-                rates.append(time_learn(model, args.steps))
-                # Floor and library update alternate within one repeat, so drift hits both alike.
-                floors.append(time_floor(n_agents, obs_dim, args.updates))
-                updates.append(time_update(model, args.updates))
-                profiles.append(profile_step(model, 200))
-            row = {
-                "algo": name,
-                "n_agents": n_agents,
-                "steps_per_s": statistics.median(rates),
-                "update_ms": statistics.median(updates),
-                "floor_ms": statistics.median(floors),
-                "ratio": statistics.median(u / f for u, f in zip(updates, floors, strict=True)),
-                "profile_ms": {k: statistics.median(p[k] for p in profiles) for k in profiles[0]},
-                "runs": {"steps_per_s": rates, "update_ms": updates, "floor_ms": floors},
-                "torch": th.__version__,
-                "time": time.strftime("%Y-%m-%d %H:%M:%S"),
-            }
-            prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
-            print(
-                f"{name:13s} {n_agents:2d} {row['steps_per_s']:8.1f} {row['update_ms']:9.2f} {row['floor_ms']:8.2f}"
-                f" {row['ratio']:5.2f}  {prof}",
-                flush=True,
-            )
-            with open(args.out, "a") as f:
-                f.write(json.dumps(row) + "\n")
+                for mode in args.share:
+                    algo, kwargs = algos[name]
+                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, **kwargs)
+                    run = runs[mode]
+                    run["params"].append(sum(model.policy.n_parameters().values()))
+                    run["steps_per_s"].append(time_learn(model, args.steps))
+                    # Floor and library update alternate within one repeat, so drift hits both alike.
+                    run["floor_ms"].append(time_floor(n_agents, obs_dim, args.updates))
+                    run["update_ms"].append(time_update(model, args.updates))
+                    run["profiles"].append(profile_step(model, 200))
+            first = runs[args.share[0]]["update_ms"]
+            for mode, run in runs.items():
+                updates, floors, profiles = run["update_ms"], run["floor_ms"], run["profiles"]
+                row = {
+                    "algo": name,
+                    "n_agents": n_agents,
+                    "share_parameters": mode,
+                    "parameters": run["params"][0],
+                    "steps_per_s": statistics.median(run["steps_per_s"]),
+                    "update_ms": statistics.median(updates),
+                    "floor_ms": statistics.median(floors),
+                    "ratio": statistics.median(u / f for u, f in zip(updates, floors, strict=True)),
+                    "vs_first_mode": statistics.median(u / f for u, f in zip(updates, first, strict=True)),
+                    "profile_ms": {k: statistics.median(p[k] for p in profiles) for k in profiles[0]},
+                    "runs": {key: run[key] for key in ("steps_per_s", "update_ms", "floor_ms")},
+                    "torch": th.__version__,
+                    "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+                }
+                prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
+                print(
+                    f"{name:13s} {n_agents:2d} {mode:7s} {row['parameters']:7d} {row['steps_per_s']:8.1f} "
+                    f"{row['update_ms']:9.2f} {row['floor_ms']:8.2f} {row['ratio']:5.2f} {row['vs_first_mode']:8.2f}  {prof}",
+                    flush=True,
+                )
+                with open(args.out, "a") as f:
+                    f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":

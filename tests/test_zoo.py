@@ -238,12 +238,15 @@ def test_registered_user_env_trains(tmp_path: Path):
     assert (tmp_path / "facmac" / "my-team-spread_1" / "my-team-spread.zip").is_file()
 
 
-@pytest.mark.parametrize("algo, env", [("maddpg", "simple_tag_v4"), ("facmac", "simple_spread_v4")])
-def test_mpe2_discrete_entry_trains(tmp_path: Path, algo: str, env: str):
-    params = ["-params", "learning_starts:50", "batch_size:16", "policy_kwargs:dict(net_arch=[16], gumbel_temperature=0.5)"]
-    train(["--algo", algo, "--env", env, "-f", str(tmp_path), "-n", "100", "--eval-freq", "50", "--eval-episodes", "1", *params])
+@pytest.mark.parametrize("algo, env, share", [("maddpg", "simple_tag_v4", "all"), ("facmac", "simple_spread_v4", "none")])
+def test_mpe2_discrete_entry_trains(tmp_path: Path, algo: str, env: str, share: str):
+    policy_kwargs = f"policy_kwargs:dict(net_arch=[16], gumbel_temperature=0.5, share_parameters='{share}')"
+    params = ["-params", "learning_starts:50", "batch_size:16", policy_kwargs]
+    argv = ["--algo", algo, "--env", env, "-f", str(tmp_path), "-n", "100", "--eval-freq", "50", "--eval-episodes", "1"]
+    train([*argv, *params])
     model = ALGOS[algo].load(tmp_path / algo / f"{env}_1" / f"{env}.zip")
     assert model.agent_layout.discrete and model.policy.gumbel_temperature == 0.5
+    assert model.policy.share_parameters == share and model.policy.actor_groups.shared == (share == "all")
     evaluations = np.load(tmp_path / algo / f"{env}_1" / "evaluations.npz")
     assert evaluations["results"].shape == (2, 1) and np.isfinite(evaluations["results"]).all()
 

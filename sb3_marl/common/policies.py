@@ -339,7 +339,8 @@ class MultiAgentPolicy(BasePolicy):
 
     def n_parameters(self) -> dict[str, int]:
         """The trained parameters of the actors and of the critics (their targets hold as many again)."""
-        return {name: sum(p.numel() for p in net.parameters()) for name, net in (("actor", self.actor), ("critic", self.critic))}
+        networks = {"actor": self.actor, "critic": self.critic}
+        return {name: sum(p.numel() for p in net.parameters()) for name, net in networks.items()}
 
     def set_training_mode(self, mode: bool) -> None:
         # Called twice per env step (rollout, update), flipping the mode each time: walk the modules only where
