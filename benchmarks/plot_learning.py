@@ -1,7 +1,8 @@
 """Plot the learning curves of ``benchmarks/learning.py`` and print their table.
 
 Usage: ``python benchmarks/plot_learning.py [--results benchmarks/results/learning.jsonl] [--out docs/learning_curve.png]
-[--random -69.5 --zero -67.6]`` (the references that ``learning.py`` prints for the same evaluation episodes).
+[--random -69.5 --zero -67.6]`` (the references that ``learning.py`` prints for the same evaluation episodes). The
+runs of ``learning.py --discrete`` are titled as such.
 """
 
 import argparse
@@ -22,10 +23,12 @@ def main() -> None:
     parser.add_argument("--zero", type=float, default=None, help="zero-action team return on the same episodes")
     args = parser.parse_args()
     curves: dict[int, list[tuple[int, float, float]]] = defaultdict(list)
+    discrete = False
     with open(args.results) as f:
         for line in f:
             row = json.loads(line)
             curves[row["seed"]].append((row["timesteps"], row["mean"], row["wall_s"]))
+            discrete = discrete or row.get("discrete", False)
     fig, ax = plt.subplots(figsize=(7, 4))
     for seed, points in sorted(curves.items()):
         points.sort()
@@ -35,7 +38,8 @@ def main() -> None:
             ax.axhline(value, color="grey", linestyle=style, label=name)
     ax.set_xlabel("env steps")
     ax.set_ylabel("greedy team return (20 episodes)")
-    ax.set_title("MADDPG on mpe2 simple_spread_v4 (N=3, 25-step episodes)")
+    actions = "Discrete(5) actions" if discrete else "continuous actions"
+    ax.set_title(f"MADDPG on mpe2 simple_spread_v4 (N=3, 25-step episodes, {actions})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -180,6 +180,13 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         :param old_copies: (stored steps per new copy, n_copies) the old copy of each stored step
         """
 
+    def _on_add(self, done: np.ndarray) -> None:
+        """
+        Called by :meth:`add` before it stores a step at :attr:`pos`.
+
+        :param done: (n_copies * n_agents,) the step's episode ends
+        """
+
     # (ignore: also takes the global states, which SB3's signature has no room for)
     def add(  # type: ignore[override]
         self,
@@ -206,6 +213,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         """
         n_copies, n_agents = self.n_copies, self.layout.n_agents
         pos = self.pos
+        self._on_add(done)
         self.observations[pos] = np.asarray(obs).reshape(n_copies, n_agents, -1)
         self.next_observations[pos] = np.asarray(next_obs).reshape(n_copies, n_agents, -1)
         self.actions[pos] = np.asarray(action).reshape(n_copies, n_agents, -1)
@@ -334,22 +342,10 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
         """The env was reset: the next step of every copy starts an episode."""
         self._next_is_start[:] = True
 
-    # (ignore: also takes the global states, which SB3's signature has no room for)
-    def add(  # type: ignore[override]
-        self,
-        obs: np.ndarray,
-        next_obs: np.ndarray,
-        action: np.ndarray,
-        reward: np.ndarray,
-        done: np.ndarray,
-        infos: list[dict[str, Any]],
-        state: np.ndarray,
-        next_state: np.ndarray,
-    ) -> None:
-        """Store one step of every env copy (see :meth:`MultiAgentReplayBuffer.add`) and where episodes start."""
+    def _on_add(self, done: np.ndarray) -> None:
+        """Record where episodes start: at this step where the previous one ended a copy's episode."""
         self.episode_starts[self.pos] = self._next_is_start
         self._next_is_start = cast(np.ndarray, np.asarray(done).reshape(self.n_copies, -1).all(axis=1))  # 2-D in: an array out
-        super().add(obs, next_obs, action, reward, done, infos, state=state, next_state=next_state)
 
     def window_mask(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
