@@ -3,6 +3,7 @@
 import json
 import os
 import signal
+import socket
 import threading
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ from sb3_marl import MADDPG
 from sb3_marl.study import load_study, parse_study, shipped_studies
 from sb3_marl.study.__main__ import main
 from sb3_marl.study.report import write_report
-from sb3_marl.study.runner import prepare_folder, run_local, status, tasks
+from sb3_marl.study.runner import prepare_folder, run_local, run_task, status, tasks
 from sb3_marl.study.stats import interval_estimates, probability_of_improvement, trend_of_improvement, verdict
 
 TINY_PARAMS = {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": {"max_cycles": 25}}
@@ -115,6 +116,15 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     assert model.num_timesteps == 300 and model._n_updates == 250
     # run again: nothing to do
     assert run_local(study, folder, workers=2) == {}
+    # a run that another runner started meanwhile (its live process in the marker) is left alone, its folder untouched
+    other = tasks(study, folder)[1]
+    done_marker = other.marker("done").read_text()
+    other.marker("done").unlink()
+    other.marker("running").write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid()}))
+    assert run_task(study, other) == "running"
+    assert (other.run_folder / "spread-3a.zip").is_file()
+    other.marker("running").unlink()
+    other.marker("done").write_text(done_marker)
     counts = status(study, folder)["counts"]
     assert counts == {"done": 4, "running": 0, "failed": 0, "missing": 0}
 

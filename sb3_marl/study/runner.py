@@ -122,10 +122,14 @@ def _has_checkpoint(task: Task) -> bool:
 
 def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
     """
-    Train one run to its budget: resume it from its checkpoint if it has one, retry it on failure.
+    Train one run to its budget: resume it from its checkpoint if it has one, retry it on failure. A run that another
+    runner has finished or is training meanwhile (a second ``run`` on the same folder, started later) is left alone.
 
-    :return: its final state (``"done"`` or ``"failed"``)
+    :return: its final state (``"done"`` or ``"failed"``; ``"running"`` where another process trains it)
     """
+    state = task_state(task, max_retries)
+    if state in ("done", "running"):
+        return state
     task.log_folder.mkdir(parents=True, exist_ok=True)
     while True:
         failures = _read(task.marker("failures")) or {"count": 0}
