@@ -17,7 +17,7 @@ from sb3_marl.study import load_study, parse_study, shipped_studies
 from sb3_marl.study.__main__ import main
 from sb3_marl.study.report import write_report
 from sb3_marl.study.runner import prepare_folder, run_local, run_task, status, tasks
-from sb3_marl.study.stats import interval_estimates, probability_of_improvement, trend_of_improvement, verdict
+from sb3_marl.study.stats import interval_estimates, load_curve, probability_of_improvement, trend_of_improvement, verdict
 
 TINY_PARAMS = {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": {"max_cycles": 25}}
 TINY_STUDY = {
@@ -136,6 +136,11 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     assert claim["final"]["verdict"] in ("confirmed", "refuted", "inconclusive") and claim["final"]["seeds"] == [2, 2]
     report = paths["report"].read_text()
     assert "300 env steps per run" in report and "| c1: maddpg > iddpg |" in report
+    # each cell's scores: the IQM and mean over its seeds, as the final scores of its runs give them
+    row = verdicts["scores"][0]
+    finals = [load_curve(task.run_folder).final(300) for task in tasks(study, folder) if task.cell.label == row["label"]]
+    assert row["seeds"] == [0, 1] and row["final"]["mean"] == pytest.approx(np.mean(finals))
+    assert f"| {row['label']} | spread-3a | 2 | {row['final']['iqm']:.1f} " in report
     raw = json.loads(paths["results"].read_text())["sb3_marl"]["spread-3a"]["maddpg"]["seed_0"]
     assert [raw[f"step_{k}"]["step_count"] for k in range(3)] == [100, 200, 300] and len(raw["step_0"]["return"]) == 2
 

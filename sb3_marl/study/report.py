@@ -2,8 +2,9 @@
 
 ``report`` writes into the study's folder:
 
-- ``report.md``: the budget it saw, the runs it used, and per claim the verdict on each score (final and curve),
-  with P(X > Y) and its interval, the IQM of X and of Y with theirs, and a note where the two scores disagree;
+- ``report.md``: the budget it saw, the runs it used, each cell's final and curve scores (IQM and mean over its
+  seeds, with 95% stratified-bootstrap intervals), and per claim the verdict on each score (final and curve), with
+  P(X > Y) and its interval, the IQM of X and of Y with theirs, and a note where the two scores disagree;
 - ``<name>.png``: one panel per env, per cell the IQM of the evaluation return over seeds against env steps with its
   95% stratified-bootstrap band (rliable);
 - ``results.json``: the raw evaluations in marl-eval's layout, ``{"sb3_marl": {env: {label: {"seed_<s>":
@@ -75,11 +76,30 @@ def decide(claim: Claim, study: Study, curves: dict[tuple[str, str], dict[int, C
     return result
 
 
+def cell_scores(study: Study, curves: dict[tuple[str, str], dict[int, Curve]], reps: int = 2000) -> list[dict[str, Any]]:
+    """
+    Each cell's final and curve scores over its finished seeds: IQM and mean with 95% stratified-bootstrap intervals.
+
+    :return: one ``{"label", "env", "seeds", "final": {...}, "curve": {...}}`` per cell with a finished run, in the
+        study's order
+    """
+    rows = []
+    for cell in study.cells:
+        runs = curves.get((cell.label, cell.env), {})
+        if not runs:
+            continue
+        row: dict[str, Any] = {"label": cell.label, "env": cell.env, "seeds": sorted(runs)}
+        for kind in SCORES:
+            row[kind] = interval_estimates({"x": _scores(runs, kind, study.n_timesteps)}, reps)["x"]
+        rows.append(row)
+    return rows
+
+
 def _fmt(interval: list[float]) -> str:
     return f"[{interval[0]:.2f}, {interval[1]:.2f}]"
 
 
-def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str]) -> str:
+def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], scores: list[dict[str, Any]]) -> str:
     """The report's text."""
     done = sum(state == "done" for state in runs.values())
     lines = [
@@ -95,6 +115,14 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str]) 
         "evaluation (area under the learning curve). Verdicts from P(X > Y) over seeds with a 95% bootstrap interval "
         "(trend claims: the slope of P(X > Y) along the envs): confirmed / refuted when the interval excludes no "
         "difference, inconclusive otherwise.",
+        "",
+        "| cell | env | seeds | final IQM [95% CI] | final mean [95% CI] | curve IQM [95% CI] | curve mean [95% CI] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in scores:
+        estimates = [f"{row[kind][stat]:.1f} {_fmt(row[kind][stat + '_ci'])}" for kind in SCORES for stat in ("iqm", "mean")]
+        lines.append(f"| {row['label']} | {row['env']} | {len(row['seeds'])} | {' | '.join(estimates)} |")
+    lines += [
         "",
         "| claim | finding | on | score | verdict | P(X>Y) or slope [95% CI] | IQM X [CI] | IQM Y [CI] |",
         "|---|---|---|---|---|---|---|---|",
@@ -182,10 +210,12 @@ def write_report(study: Study, folder: Path, reps: int = 2000) -> dict[str, Path
     curves = finished_curves(study, folder)
     runs = {f"{task.cell.key}/seed_{task.seed}": task_state(task) for task in tasks(study, folder)}
     decided = [decide(claim, study, curves, reps) for claim in study.claims]
+    scores = cell_scores(study, curves, reps)
     paths = {"report": folder / "report.md", "figure": folder / f"{study.name}.png",
              "results": folder / "results.json", "verdicts": folder / "verdicts.json"}
-    paths["report"].write_text(markdown(study, decided, runs))
+    paths["report"].write_text(markdown(study, decided, runs, scores))
     figure(study, curves, paths["figure"])
     paths["results"].write_text(json.dumps(marl_eval_json(curves)))
-    paths["verdicts"].write_text(json.dumps({"budget": study.budget, "claims": decided}, indent=1) + "\n")
+    verdicts = {"budget": study.budget, "scores": scores, "claims": decided}
+    paths["verdicts"].write_text(json.dumps(verdicts, indent=1) + "\n")
     return paths
