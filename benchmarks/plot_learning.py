@@ -39,7 +39,7 @@ def main() -> None:
     ax.set_xlabel("env steps")
     ax.set_ylabel("greedy team return (20 episodes)")
     actions = "Discrete(5) actions" if discrete else "continuous actions"
-    ax.set_title(f"MADDPG on mpe2 simple_spread_v4 (N=3, 25-step episodes, {actions})")
+    ax.set_title(f"MADDPG on mpe2 simple_spread_v4 (N=3, 25-step episodes)\n{actions}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
