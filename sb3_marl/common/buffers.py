@@ -78,6 +78,8 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         # Discrete actions are stored as their choices, in the smallest integer type, and given to the critics one-hot.
         action_dtype = np.min_scalar_type(layout.n_choices - 1) if layout.discrete else np.float32
         self.actions = np.zeros((*shape, layout.max_act_dim), dtype=action_dtype)
+        #: (n_agents, 1, max_act_dim): 1 on each agent's real discrete sub-actions (their one-hot blocks)
+        self._sub_mask = layout.entry_mask().astype(np.float32)[:, None]
         self.rewards = np.zeros(shape, dtype=np.float32)
         self.dones = np.zeros(shape, dtype=np.float32)
         self.timeouts = np.zeros(shape, dtype=np.float32)
@@ -265,10 +267,6 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
-    def _sub_mask_tensor(self) -> th.Tensor:
-        """(n_agents, 1, max_act_dim): 1 on each agent's real discrete sub-actions, on the buffer's device."""
-        return th.as_tensor(self.layout.entry_mask(), dtype=th.float32, device=self.device).unsqueeze(1)
-
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
         idx = (batch_inds, env_inds)
@@ -288,7 +286,8 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         observations, next_observations = agent_major(obs), agent_major(next_obs)
         actions = agent_major(self.actions[idx])
         if self.layout.discrete:
-            actions = one_hot_actions(actions, self.layout.n_choices, self._sub_mask_tensor())
+            sub_mask = th.as_tensor(self._sub_mask, device=self.device)
+            actions = one_hot_actions(actions, self.layout.n_choices, sub_mask)
         return MultiAgentReplayBufferSamples(
             observations=observations,
             actions=actions,

@@ -465,16 +465,15 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         """
         lay = self.agent_layout
         assert lay is not None
-        if where.all():
-            shape: tuple[int, ...] = (*where.shape, lay.max_act_dim)
-            nvec = lay.padded_nvec()
-        else:
-            shape = (int(where.sum()), lay.max_act_dim)
-            nvec = np.broadcast_to(lay.padded_nvec(), (*where.shape, lay.max_act_dim))[where]
-        if lay.discrete:
-            # floor(u * n) is uniform over the n choices; padded sub-actions (n = 1) get 0
-            return (self.np_random.random(shape) * nvec).astype(np.int64)
-        return self.np_random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+        every = bool(where.all())
+        shape = (*where.shape, lay.max_act_dim) if every else (int(where.sum()), lay.max_act_dim)
+        if not lay.discrete:
+            return self.np_random.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+        nvec = lay.padded_nvec()
+        if not every:
+            nvec = np.broadcast_to(nvec, (*where.shape, lay.max_act_dim))[where]
+        # floor(u * n) is uniform over the n choices; padded sub-actions (n = 1) get 0
+        return (self.np_random.random(shape) * nvec).astype(np.int64)
 
     # --- rollouts --------------------------------------------------------------------------------------
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:

@@ -176,13 +176,12 @@ class AgentLayout:
                 "all agents need continuous Box actions, or all discrete (Discrete / MultiDiscrete) ones."
             )
         for agent in agents:
-            obs_space = env.observation_space(agent)
+            obs_dims.append(_obs_dim(agent, env.observation_space(agent)))
             act_space = env.action_space(agent)
             if kinds[agent] == "discrete":
                 scalar = isinstance(act_space, spaces.Discrete)
                 nvec = (int(act_space.n),) if scalar else tuple(int(n) for n in np.asarray(act_space.nvec).ravel())
                 start = np.atleast_1d(np.asarray(act_space.start)).ravel()
-                obs_dims.append(_obs_dim(agent, obs_space))
                 act_dims.append(len(nvec))
                 act_low.append(tuple(float(x) for x in start))
                 act_high.append(tuple(float(x + n - 1) for x, n in zip(start, nvec, strict=True)))
@@ -196,7 +195,6 @@ class AgentLayout:
                 )
             if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
                 raise ValueError(f"Agent {agent!r} has unbounded actions {act_space}; finite bounds are needed.")
-            obs_dims.append(_obs_dim(agent, obs_space))
             act_dims.append(int(act_space.shape[0]))
             act_low.append(tuple(float(x) for x in act_space.low))
             act_high.append(tuple(float(x) for x in act_space.high))

@@ -160,7 +160,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         would sample the target policy's categorical).
         """
         outputs = self.actor_target(*next_actor_inputs)
-        if self.agent_layout is not None and self.agent_layout.discrete:
+        if self.policy.layout.discrete:
             return self.policy.categorical.greedy(outputs, self.target_policy_noise, self.target_noise_clip)
         if self.target_policy_noise > 0:
             noise = (th.randn_like(outputs) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
