@@ -34,6 +34,9 @@ def test_layout_of_discrete_actions():
     np.testing.assert_array_equal(lay.action_mask(), expected_mask)
     assert lay.act_low[2] == (-1.0,) and lay.act_high[2] == (1.0,)
     assert "discrete actions [[3, 4], [2], [3]]" in lay.describe()
+    # The VecEnv's space holds every agent's action: per sub-action, from the smallest start to the largest action
+    space = lay.vec_action_space()
+    assert isinstance(space, spaces.MultiDiscrete) and list(space.start) == [-1, 0] and list(space.nvec) == [4, 4]
 
 
 def test_straight_through_backward_equals_relaxed_softmax():

@@ -221,8 +221,10 @@ class AgentLayout:
         low, high = self.padded_bounds()
         if not self.discrete:
             return spaces.Box(low=low.min(axis=0), high=high.max(axis=0), dtype=np.float32)
-        start = low.min(axis=0).astype(np.int64)
-        nvec = high.max(axis=0).astype(np.int64) - start + 1
+        # over the real sub-actions only: a padded one has no choices of its own (its bounds are placeholders)
+        real = self.entry_mask()
+        start = np.where(real, low, np.inf).min(axis=0).astype(np.int64)
+        nvec = np.where(real, high, -np.inf).max(axis=0).astype(np.int64) - start + 1
         if all(self.act_scalar):
             return spaces.Discrete(int(nvec[0]), start=int(start[0]))
         return spaces.MultiDiscrete(nvec, start=start)
