@@ -6,11 +6,17 @@
   TransformerPolicy at ``seq_len`` 5, 20, 50, in the setting of ``benchmarks/throughput.py`` (one env copy, one
   update per env step at batch 256, ``net_arch=[64, 64]``, one torch thread), and the update time alone.
   Medians over ``--repeats``; the MLP baseline is measured in the same process.
+- The matrix products of one update, counted analytically from the architecture (:func:`update_products`) and
+  checked against PyTorch's FLOP counter, and the time ``torch.bmm`` takes for exactly these products, measured in
+  the same run: ``update / products`` is how far the update is from its arithmetic.
+- With ``--reference``, the attention actors are also timed with the last block computing every position's output
+  (the path before it computed the last position's only), alternating with the default within each repeat.
 
-Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50]``
+Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50] [--reference]``
 """
 
 import argparse
+import itertools
 import json
 import os
 import statistics
@@ -18,6 +24,7 @@ import time
 
 import torch as th
 from throughput import BATCH, build, time_learn, time_update
+from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_marl import MADDPG
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
@@ -33,6 +40,107 @@ def buffer_bytes(seq_lens: list[int], size: int = 10_000) -> dict[str, float]:
     return rows
 
 
+#: a batch of products: (batches, m, k, n, how many times per update), each m x k by k x n
+Product = tuple[int, int, int, int, int]
+
+
+def _passes(shapes: list[tuple[int, int, int, int]], forward: int, grad_input: int, grad_weight: int) -> list[Product]:
+    """
+    The products of layers run ``forward`` times, with the gradient of their input ``grad_input`` times and of their
+    weight ``grad_weight`` times: both backward products have the forward product's size (m x n by n x k for the
+    input, k x m by m x n for the weight), so each counts as one more of the same shape.
+    """
+    return [(g, m, k, n, forward + grad_input + grad_weight) for g, m, k, n in shapes]
+
+
+def _mlp(groups: int, batch: int, sizes: list[int]) -> list[tuple[int, int, int, int]]:
+    return [(groups, batch, i, o) for i, o in itertools.pairwise(sizes)]
+
+
+def update_products(model) -> list[Product]:
+    """
+    The matrix products of one MADDPG update (``train(1)``, no parameter sharing), from the architecture: the target
+    actor on the next inputs and the target critic (forward only); the critic's forward and backward for its loss
+    (no input gradient into its first layer, which reads data); the actor's forward and backward with the critic
+    judging its actions (the critic's input gradients only, ``backward(inputs=actor)``).
+
+    :param model: a MADDPG model with ``share_parameters="none"``
+    :return: the products
+    """
+    policy, layout = model.policy, model.policy.layout
+    n, b, o, a, s = layout.n_agents, model.batch_size, layout.max_obs_dim, layout.act_width, layout.state_dim
+    critic_arch = [model.critic.input_layer.out_features] + [layer.out_features for layer in model.critic.body.layers]
+    first, rest = [(1, b, s + n * a, n * critic_arch[0])], _mlp(n, b, critic_arch)
+    correction = [(n, b, a, critic_arch[0])]  # the actor step's own-action term, W_a (pi_a - u_a)
+    products = _passes(first, 2, 0, 0) + _passes(rest, 2, 0, 0)  # target critic; the actor step's critic forward
+    products += _passes(first, 1, 0, 1) + _passes(rest, 1, 1, 1)  # the critic's loss
+    products += _passes(rest + correction, 0, 1, 0) + _passes(correction, 1, 0, 0)  # the actor step through the critic
+    actor = model.actor
+    head_in = actor.extractor.features_dim if hasattr(actor, "extractor") else o
+    head = _mlp(n, b, [head_in] + [layer.out_features for layer in actor.head.layers] if hasattr(actor, "head") else [])
+    if not hasattr(actor, "extractor"):
+        sizes = [o] + [layer.out_features for layer in actor.mlp.layers]
+        layers = _mlp(n, b, sizes)
+        # target forward; online forward, weight gradients, input gradients but into the first layer
+        return products + _passes(layers, 2, 0, 1) + _passes(layers[1:], 0, 1, 0)
+    extractor, seq_len = actor.extractor, policy.seq_len
+    d = extractor.features_dim
+    if extractor.kind == "lstm":
+        inputs = [(n, b * seq_len, o, 4 * d)]
+        steps = [(n, b, d, 4 * d)] * seq_len
+        # the first step's hidden state is zero, a constant: no input gradient there
+        products += _passes(inputs + steps, 2, 0, 1) + _passes(steps[1:], 0, 1, 0)
+        return products + _passes(head, 2, 1, 1)
+    heads = extractor.blocks[0].n_heads
+    dh = d // heads
+    products += _passes([(n, b * seq_len, o, d)], 2, 0, 1)  # the embedding
+    for i, block in enumerate(extractor.blocks):
+        queries = 1 if i == len(extractor.blocks) - 1 and extractor.last_query_only else seq_len
+        tokens, q_tokens = b * seq_len, b * queries
+        layers = [(n, tokens, d, d)] * 2 + [(n, q_tokens, d, d)] * 2  # keys, values; queries, output projection
+        layers += [(n * b * heads, queries, dh, seq_len), (n * b * heads, queries, seq_len, dh)]  # scores, mixing
+        if block.ff is not None:
+            layers += _mlp(n, q_tokens, [d, block.ff[0].out_features, d])
+        products += _passes(layers, 2, 1, 1)
+    return products + _passes(head, 2, 1, 1)
+
+
+def product_flops(products: list[Product]) -> float:
+    return sum(2 * g * m * k * n * times for g, m, k, n, times in products)
+
+
+def counted_flops(model) -> float:
+    """
+    The FLOPs of the products of one ``train(1)``, as PyTorch's FLOP counter records them (the cross-check). It does
+    not count the CPU's fused attention kernel, which the target actor runs (dropout off): 2 products fewer than
+    :func:`update_products` for attention actors.
+    """
+    counter = FlopCounterMode(display=False)
+    with counter:
+        model.train(gradient_steps=1, batch_size=BATCH)
+    return counter.get_total_flops()
+
+
+def product_ms(products: list[Product], repeats: int = 5) -> float:
+    """Milliseconds that ``torch.bmm`` takes for these products (each distinct shape timed, medians of ``repeats``)."""
+    total = 0.0
+    for g, m, k, n, times in products:
+        x, w = th.randn(g, m, k), th.randn(g, k, n)
+        th.bmm(x, w)
+        runs = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            th.bmm(x, w)
+            runs.append(time.perf_counter() - start)
+        total += statistics.median(runs) * times * 1e3
+    return total
+
+
+def set_last_query_only(model, value: bool) -> None:
+    for actor in (model.actor, model.actor_target):
+        actor.extractor.last_query_only = value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -40,6 +148,9 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=50)
     parser.add_argument("--seq-lens", type=int, nargs="+", default=[5, 20, 50])
     parser.add_argument("--out", default="benchmarks/results/sequence.jsonl")
+    parser.add_argument(
+        "--reference", action="store_true", help="also time the attention actors' last block on every position"
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
@@ -51,25 +162,49 @@ def main() -> None:
     configs = [("MlpPolicy", None)] + [
         (policy, seq_len) for seq_len in args.seq_lens for policy in ("LstmPolicy", "AttentionPolicy", "TransformerPolicy")
     ]
-    print(f"{'policy':18s} {'seq_len':>7s} {'steps/s':>8s} {'update ms':>9s}")
+    print(
+        f"{'policy':18s} {'seq_len':>7s} {'path':9s} {'steps/s':>8s} {'update ms':>9s} {'GFLOP':>6s} {'counted':>7s} "
+        f"{'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
+    )
     for policy, seq_len in configs:
-        rates, updates = [], []
+        paths = ["last"] + (["reference"] if args.reference and policy in ("AttentionPolicy", "TransformerPolicy") else [])
+        runs: dict[str, dict[str, list[float]]] = {path: {"steps_per_s": [], "update_ms": []} for path in paths}
+        kwargs = {"seq_len": seq_len} if seq_len else {}
+        model = build(MADDPG, 3, BATCH + 50, policy=policy, env=make_vec_env("spread-3a", seed=0), **kwargs)
         for _ in range(args.repeats):
-            kwargs = {"seq_len": seq_len} if seq_len else {}
-            model = build(MADDPG, 3, BATCH + 50, policy=policy, env=make_vec_env("spread-3a", seed=0), **kwargs)
-            rates.append(time_learn(model, args.steps))
-            updates.append(time_update(model, args.updates))
-        row = {
-            "policy": policy,
-            "seq_len": seq_len,
-            "steps_per_s": statistics.median(rates),
-            "update_ms": statistics.median(updates),
-            "runs": {"steps_per_s": rates, "update_ms": updates},
-            "time": time.strftime("%Y-%m-%d %H:%M:%S"),
-        }
-        print(f"{policy:18s} {seq_len or '-':>7} {row['steps_per_s']:8.1f} {row['update_ms']:9.2f}", flush=True)
-        with open(args.out, "a") as f:
-            f.write(json.dumps(row) + "\n")
+            for path in paths:
+                if seq_len and policy != "LstmPolicy":
+                    set_last_query_only(model, path == "last")
+                runs[path]["steps_per_s"].append(time_learn(model, args.steps))
+                runs[path]["update_ms"].append(time_update(model, args.updates))
+        for path in paths:
+            if seq_len and policy != "LstmPolicy":
+                set_last_query_only(model, path == "last")
+            products = update_products(model)
+            flops, counted, bmm_ms = product_flops(products), counted_flops(model), product_ms(products)
+            update_ms = statistics.median(runs[path]["update_ms"])
+            row = {
+                "policy": policy,
+                "seq_len": seq_len,
+                "path": path,
+                "steps_per_s": statistics.median(runs[path]["steps_per_s"]),
+                "update_ms": update_ms,
+                "product_gflop": flops / 1e9,
+                "counted_gflop": counted / 1e9,
+                "product_bmm_ms": bmm_ms,
+                "bmm_gflop_per_s": flops / bmm_ms / 1e6,
+                "update_over_products": update_ms / bmm_ms,
+                "runs": runs[path],
+                "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+            }
+            print(
+                f"{policy:18s} {seq_len or '-':>7} {path:9s} {row['steps_per_s']:8.1f} {update_ms:9.2f} "
+                f"{flops / 1e9:6.2f} {counted / 1e9:7.2f} {bmm_ms:7.2f} {row['bmm_gflop_per_s']:7.1f} "
+                f"{row['update_over_products']:10.2f}",
+                flush=True,
+            )
+            with open(args.out, "a") as f:
+                f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":

@@ -108,6 +108,27 @@ def test_predict_step_by_step_equals_batched_windows(policy):
     np.testing.assert_allclose(batched.transpose(1, 0, 2), expected, atol=1e-5)
 
 
+@pytest.mark.parametrize("policy, n_layers", [("AttentionPolicy", 1), ("TransformerPolicy", 1), ("TransformerPolicy", 2)])
+def test_last_position_path_equals_every_position(policy, n_layers):
+    """
+    The last attention block computes the last position's output only: 10 updates from the same buffer give the
+    parameters of the reference path, which computes every position's, up to float rounding (dropout off: with it the
+    random draws differ).
+    """
+    kwargs = {"net_arch": [16], "hidden_size": 16, "ff_dim": 32, "dropout": 0.0, "n_layers": n_layers}
+    models = [
+        MADDPG(policy, make_vec_env(spread, seed=0), seq_len=6, learning_starts=60, batch_size=32, seed=0,
+               policy_kwargs=kwargs).learn(60)
+        for _ in range(2)
+    ]
+    for actor in (models[1].actor, models[1].actor_target):
+        actor.extractor.last_query_only = False
+    for model in models:
+        model.train(gradient_steps=10, batch_size=32)
+    for fast, reference in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
+        th.testing.assert_close(fast, reference, rtol=0, atol=1e-4)  # a tenth of one Adam step of the actor (lr 1e-3)
+
+
 def test_memory_task_needs_the_lstm():
     """Measured (seed 0, 3000 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.54 (the bound for no memory: -6)."""
 

@@ -379,25 +379,31 @@ class AgentAttentionBlock(nn.Module):
     def _drop(self, x: th.Tensor) -> th.Tensor:
         return nn.functional.dropout(x, self.dropout, self.training)
 
-    def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, mask: th.Tensor, last_only: bool = False) -> th.Tensor:
         """
         :param x: (n_groups, batch * seq_len, d_model)
         :param mask: (batch, seq_len), True on real steps
-        :return: same shape as ``x``
+        :param last_only: compute the output at the last position only (every position is still attended to):
+            what the actor reads of its last block. The same values, up to float rounding, for ``1 / seq_len`` of
+            the queries, output projection and feed-forward products.
+        :return: same shape as ``x``; (n_groups, batch, d_model) with ``last_only``
         """
         groups, batch, seq_len = x.shape[0], mask.shape[0], mask.shape[1]
         d_model, heads = x.shape[-1], self.n_heads
 
-        def split_heads(t: th.Tensor) -> th.Tensor:
-            return t.view(groups * batch, seq_len, heads, d_model // heads).transpose(1, 2)
+        def split_heads(t: th.Tensor, length: int) -> th.Tensor:
+            return t.view(groups * batch, length, heads, d_model // heads).transpose(1, 2)
 
-        q, k, v = (split_heads(proj(x)) for proj in (self.query, self.key, self.value))
+        queries = x.view(groups, batch, seq_len, d_model)[:, :, -1] if last_only else x
+        n_queries = 1 if last_only else seq_len
+        q = split_heads(self.query(queries), n_queries)
+        k, v = (split_heads(proj(x), seq_len) for proj in (self.key, self.value))
         attn_mask = mask.repeat(groups, 1).view(groups * batch, 1, 1, seq_len)  # keys that may be attended to
         y = nn.functional.scaled_dot_product_attention(
             q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
         )
-        y = y.transpose(1, 2).reshape(groups, batch * seq_len, d_model)
-        x = self.norm1(x + self._drop(self.out(y)))
+        y = y.transpose(1, 2).reshape(groups, batch * n_queries, d_model)
+        x = self.norm1(queries + self._drop(self.out(y)))
         if self.ff is not None and self.norm2 is not None:
             x = self.norm2(x + self._drop(self.ff[1](self._drop(th.relu(self.ff[0](x))))))
         return x
@@ -434,6 +440,8 @@ class AgentSequenceExtractor(nn.Module):
         if kind not in ("lstm", "attention", "transformer"):
             raise ValueError(f"Unknown sequence extractor {kind!r}; expected 'lstm', 'attention' or 'transformer'.")
         self.kind, self.features_dim = kind, hidden_size
+        #: the last attention block computes the last position's output only (False: every position's, the reference)
+        self.last_query_only = True
         if kind == "lstm":
             self.lstm = AgentLSTM(n_groups, input_dim, hidden_size)
             return
@@ -455,6 +463,8 @@ class AgentSequenceExtractor(nn.Module):
         groups, batch, seq_len, _ = windows.shape
         x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
         x = x.view(groups, batch * seq_len, -1)
-        for block in self.blocks:
+        for block in self.blocks[:-1]:
             x = block(x, mask)
-        return x.view(groups, batch, seq_len, -1)[:, :, -1]
+        if self.last_query_only:
+            return self.blocks[-1](x, mask, last_only=True)
+        return self.blocks[-1](x, mask).view(groups, batch, seq_len, -1)[:, :, -1]
