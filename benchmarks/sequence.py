@@ -10,9 +10,11 @@
   checked against PyTorch's FLOP counter, and the time ``torch.bmm`` takes for exactly these products, measured in
   the same run: ``update / products`` is how far the update is from its arithmetic.
 - With ``--reference``, the attention actors are also timed with the last block computing every position's output
-  (the path before it computed the last position's only), alternating with the default within each repeat.
+  (the path before it computed the last position's only), and with ``--precision fp32 bf16`` each setting of
+  ``precision``; the variants alternate within each repeat, on one model.
 
-Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50] [--reference]``
+Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50] [--reference]
+[--precision fp32 bf16]``
 """
 
 import argparse
@@ -136,9 +138,12 @@ def product_ms(products: list[Product], repeats: int = 5) -> float:
     return total
 
 
-def set_last_query_only(model, value: bool) -> None:
+def use(model, path: str, precision: str) -> None:
+    """Set the model's variant: ``path`` ``"last"`` or ``"reference"`` (attention actors), and its ``precision``."""
+    model.precision = precision  # read at every update
     for actor in (model.actor, model.actor_target):
-        actor.extractor.last_query_only = value
+        if getattr(actor, "extractor", None) is not None and actor.extractor.kind != "lstm":
+            actor.extractor.last_query_only = path == "last"
 
 
 def main() -> None:
@@ -151,6 +156,7 @@ def main() -> None:
     parser.add_argument(
         "--reference", action="store_true", help="also time the attention actors' last block on every position"
     )
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
     args = parser.parse_args()
     th.set_num_threads(1)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
@@ -163,42 +169,45 @@ def main() -> None:
         (policy, seq_len) for seq_len in args.seq_lens for policy in ("LstmPolicy", "AttentionPolicy", "TransformerPolicy")
     ]
     print(
-        f"{'policy':18s} {'seq_len':>7s} {'path':9s} {'steps/s':>8s} {'update ms':>9s} {'GFLOP':>6s} {'counted':>7s} "
-        f"{'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
+        f"{'policy':18s} {'seq_len':>7s} {'path':9s} {'prec':4s} {'steps/s':>8s} {'update ms':>9s} {'GFLOP':>6s} "
+        f"{'counted':>7s} {'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
     )
     for policy, seq_len in configs:
-        paths = ["last"] + (["reference"] if args.reference and policy in ("AttentionPolicy", "TransformerPolicy") else [])
-        runs: dict[str, dict[str, list[float]]] = {path: {"steps_per_s": [], "update_ms": []} for path in paths}
+        attention = policy in ("AttentionPolicy", "TransformerPolicy")
+        paths = ["last"] + (["reference"] if args.reference and attention else [])
+        variants = [(path, precision) for path in paths for precision in args.precision]
+        runs = {variant: {"steps_per_s": [], "update_ms": []} for variant in variants}
         kwargs = {"seq_len": seq_len} if seq_len else {}
         model = build(MADDPG, 3, BATCH + 50, policy=policy, env=make_vec_env("spread-3a", seed=0), **kwargs)
+
         for _ in range(args.repeats):
-            for path in paths:
-                if seq_len and policy != "LstmPolicy":
-                    set_last_query_only(model, path == "last")
-                runs[path]["steps_per_s"].append(time_learn(model, args.steps))
-                runs[path]["update_ms"].append(time_update(model, args.updates))
-        for path in paths:
-            if seq_len and policy != "LstmPolicy":
-                set_last_query_only(model, path == "last")
+            for variant in variants:
+                use(model, *variant)
+                runs[variant]["steps_per_s"].append(time_learn(model, args.steps))
+                runs[variant]["update_ms"].append(time_update(model, args.updates))
+        for path, precision in variants:
+            use(model, path, precision)
             products = update_products(model)
             flops, counted, bmm_ms = product_flops(products), counted_flops(model), product_ms(products)
-            update_ms = statistics.median(runs[path]["update_ms"])
+            run = runs[(path, precision)]
+            update_ms = statistics.median(run["update_ms"])
             row = {
                 "policy": policy,
                 "seq_len": seq_len,
                 "path": path,
-                "steps_per_s": statistics.median(runs[path]["steps_per_s"]),
+                "precision": precision,
+                "steps_per_s": statistics.median(run["steps_per_s"]),
                 "update_ms": update_ms,
                 "product_gflop": flops / 1e9,
                 "counted_gflop": counted / 1e9,
                 "product_bmm_ms": bmm_ms,
                 "bmm_gflop_per_s": flops / bmm_ms / 1e6,
                 "update_over_products": update_ms / bmm_ms,
-                "runs": runs[path],
+                "runs": run,
                 "time": time.strftime("%Y-%m-%d %H:%M:%S"),
             }
             print(
-                f"{policy:18s} {seq_len or '-':>7} {path:9s} {row['steps_per_s']:8.1f} {update_ms:9.2f} "
+                f"{policy:18s} {seq_len or '-':>7} {path:9s} {precision:4s} {row['steps_per_s']:8.1f} {update_ms:9.2f} "
                 f"{flops / 1e9:6.2f} {counted / 1e9:7.2f} {bmm_ms:7.2f} {row['bmm_gflop_per_s']:7.1f} "
                 f"{row['update_over_products']:10.2f}",
                 flush=True,

@@ -10,10 +10,12 @@ batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N
   and the soft updates;
 - a profile of one env step: env, action selection, buffer add, buffer sample.
 
-With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode (the modes alternate within
-a repeat, so drift hits them alike), and the update time of each mode is also given as a ratio to the first mode's.
+With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode, and with ``--precision fp32
+bf16`` with each ``precision`` (all combinations alternate within a repeat, so drift hits them alike); the update time
+of each is also given as a ratio to the first combination's (``vs first``).
 
-Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000] [--share none all]``
+Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000] [--share none all]
+[--precision fp32 bf16]``
 """
 
 import argparse
@@ -45,7 +47,7 @@ def make_env(n_agents: int, local_ratio: float):
 def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None, share: str = "none", **kwargs):
     """
     The model of the benchmark setting, trained ``warmup`` steps (on mpe2 spread unless ``env`` is given), with
-    ``share_parameters=share``.
+    ``share_parameters=share`` (``kwargs``: more of the algorithm's arguments, e.g. ``precision``).
     """
     model = algo(
         policy,
@@ -229,6 +231,7 @@ def main() -> None:
     parser.add_argument(
         "--share", nargs="+", default=["none"], choices=["none", "actors", "critics", "all"], help="share_parameters modes"
     )
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
     args = parser.parse_args()
     th.set_num_threads(1)
     if args.guard_cost:
@@ -250,30 +253,32 @@ def main() -> None:
     print(f"torch {th.__version__}, {th.get_num_threads()} thread, {platform.processor() or platform.machine()}")
     print(
         f"{'algo':13s} {'N':>2s} {'share':7s} {'params':>7s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} "
-        f"{'ratio':>5s} {'vs ' + args.share[0]:>8s}  profile ms/step"
+        f"{'ratio':>5s} {'prec':4s} {'vs first':>8s}  profile ms/step"
     )
+    combinations = [(mode, precision) for mode in args.share for precision in args.precision]
     for n_agents in args.agents:
         obs_dim = 6 * n_agents
         for name in args.algos:
-            runs: dict[str, dict[str, list]] = {mode: defaultdict(list) for mode in args.share}
+            runs: dict[tuple[str, str], dict[str, list]] = {combination: defaultdict(list) for combination in combinations}
             for _ in range(args.repeats):
-                for mode in args.share:
+                for mode, precision in combinations:
                     algo, kwargs = algos[name]
-                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, **kwargs)
-                    run = runs[mode]
+                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, precision=precision, **kwargs)
+                    run = runs[(mode, precision)]
                     run["params"].append(sum(model.policy.n_parameters().values()))
                     run["steps_per_s"].append(time_learn(model, args.steps))
                     # Floor and library update alternate within one repeat, so drift hits both alike.
                     run["floor_ms"].append(time_floor(n_agents, obs_dim, args.updates))
                     run["update_ms"].append(time_update(model, args.updates))
                     run["profiles"].append(profile_step(model, 200))
-            first = runs[args.share[0]]["update_ms"]
-            for mode, run in runs.items():
+            first = runs[combinations[0]]["update_ms"]
+            for (mode, precision), run in runs.items():
                 updates, floors, profiles = run["update_ms"], run["floor_ms"], run["profiles"]
                 row = {
                     "algo": name,
                     "n_agents": n_agents,
                     "share_parameters": mode,
+                    "precision": precision,
                     "parameters": run["params"][0],
                     "steps_per_s": statistics.median(run["steps_per_s"]),
                     "update_ms": statistics.median(updates),
@@ -288,7 +293,8 @@ def main() -> None:
                 prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
                 print(
                     f"{name:13s} {n_agents:2d} {mode:7s} {row['parameters']:7d} {row['steps_per_s']:8.1f} "
-                    f"{row['update_ms']:9.2f} {row['floor_ms']:8.2f} {row['ratio']:5.2f} {row['vs_first_mode']:8.2f}  {prof}",
+                    f"{row['update_ms']:9.2f} {row['floor_ms']:8.2f} {row['ratio']:5.2f} {precision:4s} "
+                    f"{row['vs_first_mode']:8.2f}  {prof}",
                     flush=True,
                 )
                 with open(args.out, "a") as f:

@@ -26,6 +26,9 @@ from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
 
+#: the settings of ``precision``: the updates' matrix products in fp32, or autocast to bfloat16
+PRECISIONS = ("fp32", "bf16")
+
 SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
 
 
@@ -70,6 +73,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
     :param seq_len: window length of sequence policies ("LstmPolicy", "AttentionPolicy", "TransformerPolicy";
         default 5); not used by "MlpPolicy"
+    :param precision: ``"fp32"``, or ``"bf16"``: the updates' matrix products in bfloat16 (autocast, on CPU and
+        CUDA), with fp32 weights, optimizer state, losses and network outputs; acting stays fp32
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -113,6 +118,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
+        precision: str = "fp32",
         _init_setup_model: bool = True,
     ):
         if not 0.0 <= epsilon <= 1.0:
@@ -173,6 +179,13 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         if is_sequence and replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
             raise TypeError(f"Sequence policies need a SequenceReplayBuffer, got {replay_buffer_class.__name__}.")
         self.seq_len = seq_len if seq_len is not None else (5 if is_sequence else None)
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
+        if precision == "bf16" and self.device.type not in ("cpu", "cuda"):
+            raise ValueError(f"precision='bf16' autocasts on CPU and CUDA devices, not {self.device.type!r}.")
+        if precision == "bf16" and self.device.type == "cuda" and not th.cuda.is_bf16_supported():
+            raise ValueError(f"precision='bf16' needs a GPU with bfloat16 support; {th.cuda.get_device_name()} has none.")
+        self.precision = precision
         # The global state of each copy before the next step, (n_copies, state_dim), beside SB3's `_last_obs`.
         self._last_state: np.ndarray | None = None
         # The rolling windows of sequence policies during training (None for MLP policies).
@@ -373,6 +386,10 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.logger.record("train/critic_learning_rate", critic_lr)
         update_learning_rate(self.actor.optimizer, actor_lr)
         update_learning_rate(self.critic.optimizer, critic_lr)
+
+    def _autocast(self) -> th.autocast:
+        """The context of the updates' forward passes: bfloat16 products with ``precision="bf16"``, else a no-op."""
+        return th.autocast(self.device.type, dtype=th.bfloat16, enabled=self.precision == "bf16")
 
     @property
     def n_slots(self) -> int:

@@ -3,7 +3,7 @@
 import itertools
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import torch as th
@@ -14,6 +14,18 @@ def _uniform_fan_in_(tensor: th.Tensor, fan_in: int) -> None:
     # nn.Linear's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), for each agent separately.
     bound = 1.0 / math.sqrt(fan_in) if fan_in > 0 else 0.0
     nn.init.uniform_(tensor, -bound, bound)
+
+
+def full_precision(module: Callable[..., th.Tensor], *inputs: th.Tensor) -> th.Tensor:
+    """
+    ``module(*inputs)`` in fp32 even inside a bfloat16 autocast region (``precision="bf16"``): the networks' outputs,
+    Q-values above all, keep fp32 resolution (bfloat16 resolves a Q of -100 to 0.5). Outside autocast, the call.
+    """
+    device = inputs[0].device.type
+    if not th.is_autocast_enabled(device):
+        return module(*inputs)
+    with th.autocast(device, enabled=False):
+        return module(*(x.float() for x in inputs))
 
 
 #: the settings of ``share_parameters``: which networks the agents of a group share
@@ -210,12 +222,9 @@ class AgentMlp(nn.Module):
         self.activation = activation_fn()
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        last = len(self.layers) - 1
-        for i, layer in enumerate(self.layers):
-            x = layer(x)
-            if i < last:
-                x = self.activation(x)
-        return x
+        for layer in self.layers[:-1]:
+            x = self.activation(layer(x))
+        return full_precision(self.layers[-1], x)  # fp32 values under bf16 autocast
 
 
 class AgentCriticInput(nn.Module):

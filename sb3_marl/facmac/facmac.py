@@ -112,6 +112,7 @@ class FACMAC(MATD3):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
+        precision: str = "fp32",
         utilities: str = "direct",
         mixer_start: int = 0,
         team_reward: str | None = None,
@@ -152,6 +153,7 @@ class FACMAC(MATD3):
             device=device,
             seed=seed,
             seq_len=seq_len,
+            precision=precision,
             _init_setup_model=False,
         )
         self.team_reward = team_reward

@@ -7,7 +7,7 @@ from torch import nn
 
 from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
-from sb3_marl.common.torch_layers import AgentGroups
+from sb3_marl.common.torch_layers import AgentGroups, full_precision
 from sb3_marl.common.vec_env import AgentLayout
 
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
@@ -53,6 +53,9 @@ class MixingNetwork(nn.Module):
         """
         if self.mixer == "vdn":
             return agent_qs.sum(dim=-2)
+        return full_precision(self._mix, agent_qs, state)  # a small network whose output is Q_tot: fp32
+
+    def _mix(self, agent_qs: th.Tensor, state: th.Tensor) -> th.Tensor:
         single = agent_qs.dim() == 2
         qs = agent_qs.unsqueeze(0) if single else agent_qs  # (k, n_agents, batch)
         batch = state.shape[0]

@@ -48,6 +48,7 @@ class MADDPG_L(MATD3):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
+        precision: str = "fp32",
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -79,6 +80,7 @@ class MADDPG_L(MATD3):
             device=device,
             seed=seed,
             seq_len=seq_len,
+            precision=precision,
             _init_setup_model=_init_setup_model,
         )
 

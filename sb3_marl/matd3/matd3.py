@@ -63,6 +63,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param device: PyTorch device
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
     :param seq_len: window length of sequence policies (default 5); not used by "MlpPolicy"
+    :param precision: ``"fp32"`` or ``"bf16"`` (the updates' matrix products in bfloat16, see
+        :class:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm`)
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -103,6 +105,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
+        precision: str = "fp32",
         _init_setup_model: bool = True,
     ):
         if critic_input not in CRITIC_INPUTS:
@@ -139,6 +142,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             device=device,
             seed=seed,
             seq_len=seq_len,
+            precision=precision,
             _init_setup_model=False,
         )
         self.critic_input = critic_input
@@ -208,7 +212,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             self._n_updates += 1
             data = self.replay_buffer.sample(batch_size)
 
-            critic_loss, n_critic_terms = self._critic_loss(data)
+            with self._autocast():
+                critic_loss, n_critic_terms = self._critic_loss(data)
             self._check_loss("critic", critic_loss)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
@@ -216,7 +221,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             critic_losses.append(critic_loss.detach() / n_critic_terms)
 
             if self._n_updates % self.policy_delay == 0:
-                actor_loss, n_actor_terms = self._actor_loss(data)
+                with self._autocast():
+                    actor_loss, n_actor_terms = self._actor_loss(data)
                 self._check_loss("actor", actor_loss)
                 self.actor.optimizer.zero_grad()
                 # Gradients for the actors only: the critics' weight gradients are not needed here.
