@@ -7,8 +7,8 @@ Every ``--eval-freq`` env steps the greedy policy plays ``--eval-episodes`` epis
 the team return is the sum over agents and steps. One JSON line per evaluation goes to ``--out``, and the
 random and zero-action references are evaluated on the same episodes at the start.
 
-Usage: ``python benchmarks/learning.py --seed 0 [--steps 300000] [--discrete]`` (one seed per process; run seeds
-in parallel)
+Usage: ``python benchmarks/learning.py --seed 0 [--steps 300000] [--discrete] [--precision bf16]`` (one seed per
+process; run seeds in parallel)
 """
 
 import argparse
@@ -91,6 +91,7 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=10_000)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--discrete", action="store_true", help="mpe2's Discrete(5) actions instead of Box ones")
+    parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"], help="the model's precision")
     parser.add_argument("--out", default=None, help="default: benchmarks/results/learning[_discrete].jsonl")
     parser.add_argument("--set", nargs="*", default=[], help="hyperparameter overrides, e.g. critic_learning_rate=1e-2")
     args = parser.parse_args()
@@ -103,7 +104,7 @@ def main() -> None:
         key, value = item.split("=", 1)
         hyperparams[key] = type(hyperparams[key])(float(value)) if key in hyperparams else float(value)
     listed = {k: v for k, v in hyperparams.items() if k != "policy_kwargs"}
-    meta = {"seed": args.seed, "discrete": args.discrete, "hyperparams": listed}
+    meta = {"seed": args.seed, "discrete": args.discrete, "precision": args.precision, "hyperparams": listed}
 
     def env_fn():
         return spread_env(args.discrete)
@@ -115,7 +116,7 @@ def main() -> None:
         mean, std = evaluate_policy(ConstantPolicy(eval_env, random), eval_env, n_eval_episodes=args.eval_episodes)
         print(json.dumps({"reference": name, "mean": mean, "std": std}), flush=True)
 
-    model = MADDPG("MlpPolicy", make_vec_env(env_fn), seed=args.seed, **hyperparams)
+    model = MADDPG("MlpPolicy", make_vec_env(env_fn), seed=args.seed, precision=args.precision, **hyperparams)
     model.learn(args.steps, callback=EvalLogger(eval_env, args.eval_freq, args.eval_episodes, args.out, meta))
 
 

@@ -150,6 +150,9 @@ def test_memory_task_needs_the_lstm():
 
     lstm, mlp = train("LstmPolicy", seq_len=4), train("MlpPolicy")
     assert lstm > -1.0 and mlp < -4.0, f"LSTM {lstm:.2f}, MLP {mlp:.2f}"
+    # Learning parity of precision="bf16" (measured, seed 0: -0.00 as in fp32)
+    lstm_bf16 = train("LstmPolicy", seq_len=4, precision="bf16")
+    assert lstm_bf16 > -1.0, f"LSTM in bf16 {lstm_bf16:.2f}"
 
 
 @pytest.mark.parametrize("algo", [MADDPG, MADDPG_L, IDDPG, MATD3, FACMAC])
