@@ -1,10 +1,12 @@
 import numpy as np
 import pytest
 import supersuit as ss
-from conftest import TINY, spread, tag
+import torch as th
+from conftest import TINY, discrete_spread, spread, tag
 from toy_envs import ToyEnv
 
 from sb3_marl import MADDPG
+from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.vec_env import MultiAgentVecEnv
 from sb3_marl.envs import make_env, make_vec_env
 
@@ -150,3 +152,70 @@ def test_bytes_per_transition_without_the_duplicated_state():
     per_step = model.replay_buffer.nbytes / model.replay_buffer.buffer_size
     # observations and next observations, actions, rewards, dones, timeouts; no states
     assert per_step == 4 * lay.n_agents * (2 * lay.max_obs_dim + lay.max_act_dim + 3)
+
+
+def _fill(buffer, env, rng, n_steps):
+    for _ in range(n_steps):
+        obs = rng.standard_normal((env.num_envs, env.observation_space.shape[0])).astype(np.float32)
+        if env.layout.discrete:
+            actions = rng.integers(0, env.layout.n_choices, (buffer.n_copies, env.layout.n_agents, env.layout.max_act_dim))
+        else:
+            actions = rng.uniform(-1, 1, (buffer.n_copies, env.layout.n_agents, env.layout.max_act_dim))
+        dones = rng.random(env.num_envs) < 0.1
+        infos = [{"TimeLimit.truncated": bool(d and rng.random() < 0.5)} for d in dones]
+        states = rng.standard_normal((buffer.n_copies, env.layout.state_dim)).astype(np.float32)
+        buffer.add(obs, obs + 1, actions, rng.standard_normal(env.num_envs), dones, infos, state=states, next_state=states)
+
+
+@pytest.mark.parametrize("sequence", [False, True])
+@pytest.mark.parametrize("env_fn", [spread, discrete_spread, tag])
+def test_device_storage_samples_as_numpy_storage(tmp_path, sequence, env_fn):
+    """Tensors on the device (here the CPU) and numpy arrays: the same samples, through wrap-around, a re-layout of
+    the copies and a checkpoint of the filled rows."""
+    env = make_vec_env(env_fn, n_envs=2)
+    kind = SequenceReplayBuffer if sequence else MultiAgentReplayBuffer
+    extra = {"seq_len": 4} if sequence else {}
+    buffers = [
+        kind(60, env.observation_space, env.action_space, layout=env.layout, n_copies=2, device_storage=on_device, **extra)
+        for on_device in (False, True)
+    ]
+    assert isinstance(buffers[1].observations, th.Tensor) and isinstance(buffers[0].observations, np.ndarray)
+    assert buffers[0].nbytes == buffers[1].nbytes
+
+    def same_samples():
+        for buffer in buffers:
+            buffer.rng = np.random.default_rng(0)
+        a, b = (buffer.sample(16) for buffer in buffers)
+        for x, y in zip(a, b, strict=True):
+            for u, v in zip(x if isinstance(x, tuple) else (x,), y if isinstance(y, tuple) else (y,), strict=True):
+                assert th.equal(u, v)
+
+    for buffer in buffers:
+        _fill(buffer, env, np.random.default_rng(1), 45)  # past the 30 steps per copy: wrapped
+    same_samples()
+    for buffer in buffers:
+        buffer.set_n_copies(3)
+    assert isinstance(buffers[1].observations, th.Tensor)
+    same_samples()
+    restored = kind(60, env.observation_space, env.action_space, layout=env.layout, n_copies=3, device_storage=True, **extra)
+    restored.restore_filled_state(buffers[0].filled_state())
+    buffers[1] = restored
+    same_samples()
+
+
+@pytest.mark.parametrize("policy", ["MlpPolicy", "LstmPolicy"])
+def test_device_storage_trains_as_numpy_storage(tmp_path, policy):
+    extra = {"seq_len": 3} if policy == "LstmPolicy" else {}
+    models = [
+        MADDPG(policy, make_vec_env(spread, seed=0), seed=0, replay_buffer_kwargs={"device_storage": on_device}, **extra,
+               **TINY).learn(120)
+        for on_device in (False, True)
+    ]
+    assert isinstance(models[1].replay_buffer.observations, th.Tensor)
+    for a, b in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
+        assert th.equal(a, b)
+    # Saved as numpy, put back on the device when loaded.
+    models[1].save_replay_buffer(tmp_path / "buffer")
+    models[0].load_replay_buffer(tmp_path / "buffer")
+    assert isinstance(models[0].replay_buffer.observations, th.Tensor)
+    assert th.equal(models[0].replay_buffer.observations, models[1].replay_buffer.observations)

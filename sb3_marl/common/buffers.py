@@ -13,6 +13,21 @@ from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.vec_env import AgentLayout
 
 
+def _torch_dtype(dtype: np.dtype) -> th.dtype:
+    """The tensor type of a stored numpy type: unsigned types wider than 8 bits (which torch hardly supports) as int64."""
+    if dtype.kind == "u" and dtype.itemsize > 1:
+        return th.int64
+    return th.from_numpy(np.zeros(0, dtype=dtype)).dtype
+
+
+def _numpy_dtype(array: np.ndarray | th.Tensor) -> np.dtype:
+    return array.dtype if isinstance(array, np.ndarray) else th.zeros(0, dtype=array.dtype).numpy().dtype
+
+
+def _to_numpy(array: np.ndarray | th.Tensor) -> np.ndarray:
+    return array if isinstance(array, np.ndarray) else array.cpu().numpy()
+
+
 class MultiAgentReplayBuffer(ReplayBuffer):
     """
     Replay buffer of joint transitions, arrays shaped ``(buffer_size, n_copies, n_agents, ...)``, so that a
@@ -24,6 +39,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
     ``ReplayBuffer`` with ``handle_timeout_termination=True``. Samples are drawn from :attr:`rng` (the algorithm
     sets it to the model's generator).
 
+    With ``device_storage`` the arrays are torch tensors on ``device`` and samples are gathered there by torch
+    indexing: on a GPU no sample crosses to the host and back, only the indices and each added step cross. The
+    samples are the same as with numpy storage.
+
     :param buffer_size: maximum number of joint transitions (at least 1)
     :param observation_space: the VecEnv's (padded) observation space
     :param action_space: the VecEnv's (padded) action space
@@ -32,6 +51,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
     :param n_copies: number of env copies
     :param optimize_memory_usage: not supported (must be False)
     :param handle_timeout_termination: bootstrap through time-limit truncations
+    :param device_storage: keep the arrays on ``device`` (see above); None: when ``device`` is a GPU
     """
 
     #: the stored arrays, each shaped (buffer_size, n_copies, ...)
@@ -46,6 +66,9 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         "next_states",
     )
 
+    #: the arrays are tensors on the device (a class default for buffers pickled before the option existed)
+    device_storage: bool = False
+
     def __init__(
         self,
         buffer_size: int,
@@ -56,6 +79,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         n_copies: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
+        device_storage: bool | None = None,
     ):
         if optimize_memory_usage:
             raise ValueError("MultiAgentReplayBuffer does not support optimize_memory_usage=True.")
@@ -65,6 +89,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             raise ValueError(f"buffer_size is the number of joint transitions kept: at least 1, got {buffer_size}.")
         BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_copies * layout.n_agents)
         self.n_copies = n_copies
+        self.device_storage = self.device.type == "cuda" if device_storage is None else device_storage
         self.buffer_size = max(buffer_size // n_copies, 1)
         self.layout = layout
         self.optimize_memory_usage = False
@@ -73,28 +98,57 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         #: the algorithm whose rollouts fill it (FACMAC stores the team reward for every agent)
         self.filled_by: str | None = None
         shape = (self.buffer_size, n_copies, layout.n_agents)
-        self.observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
-        self.next_observations = np.zeros((*shape, layout.max_obs_dim), dtype=np.float32)
+        self.observations = self._zeros((*shape, layout.max_obs_dim), np.float32)
+        self.next_observations = self._zeros((*shape, layout.max_obs_dim), np.float32)
         # Discrete actions are stored as their choices, in the smallest integer type, and given to the critics one-hot.
         action_dtype = np.min_scalar_type(layout.n_choices - 1) if layout.discrete else np.float32
-        self.actions = np.zeros((*shape, layout.max_act_dim), dtype=action_dtype)
+        self.actions = self._zeros((*shape, layout.max_act_dim), action_dtype)
         #: (n_agents, 1, max_act_dim): 1 on each agent's real discrete sub-actions (their one-hot blocks)
         self._sub_mask = layout.entry_mask().astype(np.float32)[:, None]
-        self.rewards = np.zeros(shape, dtype=np.float32)
-        self.dones = np.zeros(shape, dtype=np.float32)
-        self.timeouts = np.zeros(shape, dtype=np.float32)
+        self.rewards = self._zeros(shape, np.float32)
+        self.dones = self._zeros(shape, np.float32)
+        self.timeouts = self._zeros(shape, np.float32)
         # A state that is the joint observation (``layout.has_state`` False) is rebuilt from the observations at
         # sample time rather than stored twice: 44-48% of the bytes on the paper's scenarios and mpe2's envs.
         self.stores_states = layout.has_state
         if self.stores_states:
-            self.states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
-            self.next_states = np.zeros((self.buffer_size, n_copies, layout.state_dim), dtype=np.float32)
+            self.states = self._zeros((self.buffer_size, n_copies, layout.state_dim), np.float32)
+            self.next_states = self._zeros((self.buffer_size, n_copies, layout.state_dim), np.float32)
         else:
             self.array_names = tuple(name for name in self.array_names if name not in ("states", "next_states"))
             # the positions of the true observation entries in a (n_agents * max_obs_dim) row, in agent order
             self._state_index = np.concatenate(
                 [a * layout.max_obs_dim + np.arange(dim) for a, dim in enumerate(layout.obs_dims)]
             )
+
+    def _zeros(self, shape: tuple[int, ...], dtype: Any) -> np.ndarray | th.Tensor:
+        """A stored array: numpy, or a tensor on the device with ``device_storage``."""
+        if not self.device_storage:
+            return np.zeros(shape, dtype=dtype)
+        return th.zeros(shape, dtype=_torch_dtype(np.dtype(dtype)), device=self.device)
+
+    def _write(self, array: np.ndarray | th.Tensor, rows: int | slice, value: np.ndarray) -> None:
+        """``array[rows] = value``, for numpy and device storage."""
+        array[rows] = value if isinstance(array, np.ndarray) else th.as_tensor(value, device=array.device)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickled (``save_replay_buffer``) as numpy arrays, so that the file loads on any machine; the loading model
+        # puts them back on its device (``place_storage``).
+        state = self.__dict__.copy()
+        for name in self.array_names:
+            state[name] = _to_numpy(state[name])
+        return state
+
+    def place_storage(self) -> None:
+        """Put the arrays where ``device_storage`` and :attr:`device` say (after a load, or a change of device)."""
+        for name in self.array_names:
+            array = getattr(self, name)
+            if name == "episode_starts":  # bookkeeping read by numpy (window masks): never moved
+                continue
+            if self.device_storage:
+                setattr(self, name, th.as_tensor(array, dtype=_torch_dtype(_numpy_dtype(array)), device=self.device))
+            elif isinstance(array, th.Tensor):
+                setattr(self, name, _to_numpy(array))
 
     @property
     def nbytes(self) -> int:
@@ -110,7 +164,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         """
         rows = self.buffer_size if self.full else self.pos
         return {
-            "arrays": {name: getattr(self, name)[:rows] for name in self.array_names},
+            "arrays": {name: _to_numpy(getattr(self, name)[:rows]) for name in self.array_names},
             "pos": self.pos,
             "full": self.full,
             "n_copies": self.n_copies,
@@ -133,7 +187,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             )
         for name in self.array_names:
             saved_rows = state["arrays"][name]
-            getattr(self, name)[: len(saved_rows)] = saved_rows
+            self._write(getattr(self, name), slice(len(saved_rows)), saved_rows)
         self.pos, self.full = state["pos"], state["full"]
 
     def _stored_steps(self) -> tuple[np.ndarray, np.ndarray]:
@@ -165,11 +219,12 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         for name in self.array_names:
             old = getattr(self, name)
             # (kept,) in copy-major order -> (n_copies, kept_per_copy) -> time-major columns
-            moved = old[positions, copies].reshape(n_copies, kept_per_copy, *old.shape[2:]).swapaxes(0, 1)
-            new = np.zeros((capacity, n_copies, *old.shape[2:]), dtype=old.dtype)
+            moved = _to_numpy(old)[positions, copies].reshape(n_copies, kept_per_copy, *old.shape[2:]).swapaxes(0, 1)
+            new = np.zeros((capacity, n_copies, *old.shape[2:]), dtype=_numpy_dtype(old))
             new[:kept_per_copy] = moved
             setattr(self, name, new)
         self._on_relayout(copies.reshape(n_copies, kept_per_copy).T)
+        self.place_storage()
         self.buffer_size, self.n_copies = capacity, n_copies
         self.n_envs = n_copies * self.layout.n_agents
         self.pos, self.full = kept_per_copy % capacity, kept_per_copy == capacity
@@ -216,18 +271,18 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         n_copies, n_agents = self.n_copies, self.layout.n_agents
         pos = self.pos
         self._on_add(done)
-        self.observations[pos] = np.asarray(obs).reshape(n_copies, n_agents, -1)
-        self.next_observations[pos] = np.asarray(next_obs).reshape(n_copies, n_agents, -1)
-        self.actions[pos] = np.asarray(action).reshape(n_copies, n_agents, -1)
-        self.rewards[pos] = np.asarray(reward).reshape(n_copies, n_agents)
-        self.dones[pos] = np.asarray(done).reshape(n_copies, n_agents)
+        write = self._write
+        write(self.observations, pos, np.asarray(obs).reshape(n_copies, n_agents, -1))
+        write(self.next_observations, pos, np.asarray(next_obs).reshape(n_copies, n_agents, -1))
+        write(self.actions, pos, np.asarray(action).reshape(n_copies, n_agents, -1))
+        write(self.rewards, pos, np.asarray(reward).reshape(n_copies, n_agents))
+        write(self.dones, pos, np.asarray(done).reshape(n_copies, n_agents))
         if self.stores_states:
-            self.states[pos] = state
-            self.next_states[pos] = next_state
+            write(self.states, pos, np.asarray(state))
+            write(self.next_states, pos, np.asarray(next_state))
         if self.handle_timeout_termination:
-            self.timeouts[pos] = np.array([info.get("TimeLimit.truncated", False) for info in infos]).reshape(
-                n_copies, n_agents
-            )
+            timeouts = np.array([info.get("TimeLimit.truncated", False) for info in infos])
+            write(self.timeouts, pos, timeouts.reshape(n_copies, n_agents))
         self.pos += 1
         if self.pos == self.buffer_size:
             self.full = True
@@ -267,24 +322,34 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
+    def _take(self, array: np.ndarray | th.Tensor, *index: np.ndarray) -> th.Tensor:
+        """``array[index]`` as a tensor on the device, gathered where the array is stored."""
+        if isinstance(array, np.ndarray):
+            return th.as_tensor(array[index], device=self.device)
+        return array[tuple(th.as_tensor(i, device=array.device) for i in index)]
+
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
-        idx = (batch_inds, env_inds)
+        if self.device_storage:  # the indices cross to the device once
+            batch_inds, env_inds = (th.as_tensor(i, device=self.device) for i in (batch_inds, env_inds))
 
-        def agent_major(x: np.ndarray) -> th.Tensor:
+        def take(array: np.ndarray | th.Tensor) -> th.Tensor:
+            return self._take(array, batch_inds, env_inds)
+
+        def agent_major(x: th.Tensor) -> th.Tensor:
             # (batch, n_agents, ...) -> (n_agents, batch, ...)
-            return th.as_tensor(np.ascontiguousarray(np.swapaxes(x, 0, 1)), device=self.device)
+            return x.transpose(0, 1).contiguous()
 
-        dones = self.dones[idx] * (1.0 - self.timeouts[idx])
-        obs, next_obs = self.observations[idx], self.next_observations[idx]  # (batch, n_agents, obs_dim)
+        dones = take(self.dones) * (1.0 - take(self.timeouts))
+        obs, next_obs = take(self.observations), take(self.next_observations)  # (batch, n_agents, obs_dim)
         if self.stores_states:
-            states, next_states = self.states[idx], self.next_states[idx]
+            states, next_states = take(self.states), take(self.next_states)
         else:
-            batch = len(batch_inds)
-            states = obs.reshape(batch, -1)[:, self._state_index]
-            next_states = next_obs.reshape(batch, -1)[:, self._state_index]
+            batch, state_index = len(batch_inds), th.as_tensor(self._state_index, device=self.device)
+            states = obs.reshape(batch, -1)[:, state_index]
+            next_states = next_obs.reshape(batch, -1)[:, state_index]
         observations, next_observations = agent_major(obs), agent_major(next_obs)
-        actions = agent_major(self.actions[idx])
+        actions = agent_major(take(self.actions))
         if self.layout.discrete:
             sub_mask = th.as_tensor(self._sub_mask, device=self.device)
             actions = one_hot_actions(actions, self.layout.n_choices, sub_mask)
@@ -292,10 +357,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             observations=observations,
             actions=actions,
             next_observations=next_observations,
-            states=th.as_tensor(states, device=self.device),
-            next_states=th.as_tensor(next_states, device=self.device),
+            states=states,
+            next_states=next_states,
             dones=agent_major(dones),
-            rewards=agent_major(self.rewards[idx]),
+            rewards=agent_major(take(self.rewards)),
             actor_inputs=(observations,),
             next_actor_inputs=(next_observations,),
         )
@@ -369,15 +434,17 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
         """The joint transitions at these positions and copies, with the actors' windows."""
         flat = super()._gather(batch_inds, env_inds)
         positions, mask = self.window_mask(batch_inds, env_inds)
-        windows = self.observations[positions, env_inds[:, None]] * mask[:, :, None, None]  # (batch, seq, agents, obs)
-        next_windows = np.concatenate([windows[:, 1:], self.next_observations[batch_inds, env_inds][:, None]], axis=1)
-        next_mask = np.concatenate([mask[:, 1:], np.ones((len(batch_inds), 1), dtype=bool)], axis=1)
+        mask = th.as_tensor(mask, device=self.device)
+        # (batch, seq_len, n_agents, obs_dim), zero at masked positions
+        windows = self._take(self.observations, positions, env_inds[:, None]) * mask[:, :, None, None]
+        next_windows = th.cat([windows[:, 1:], flat.next_observations.transpose(0, 1)[:, None]], dim=1)
+        next_mask = th.cat([mask[:, 1:], mask.new_ones(len(batch_inds), 1)], dim=1)
 
-        def windows_tensor(x: np.ndarray) -> th.Tensor:
+        def windows_tensor(x: th.Tensor) -> th.Tensor:
             # (batch, seq_len, n_agents, obs) -> (n_agents, batch, seq_len, obs)
-            return th.as_tensor(np.ascontiguousarray(x.transpose(2, 0, 1, 3)), device=self.device)
+            return x.permute(2, 0, 1, 3).contiguous()
 
         return flat._replace(
-            actor_inputs=(windows_tensor(windows), th.as_tensor(mask, device=self.device)),
-            next_actor_inputs=(windows_tensor(next_windows), th.as_tensor(next_mask, device=self.device)),
+            actor_inputs=(windows_tensor(windows), mask),
+            next_actor_inputs=(windows_tensor(next_windows), next_mask),
         )

@@ -356,6 +356,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         buffer = load_from_pkl(path, self.verbose)
         self._check_replay_buffer(buffer, path)
         buffer.device = self.device
+        buffer.place_storage()  # saved as numpy: back on this model's device with device_storage
         buffer.rng = self.np_random
         self.replay_buffer = buffer
 
