@@ -68,6 +68,15 @@ class MultiAgentReplayBuffer(ReplayBuffer):
 
     #: the arrays are tensors on the device (a class default for buffers pickled before the option existed)
     device_storage: bool = False
+    #: the stored arrays: numpy, or tensors on the device with ``device_storage``
+    observations: np.ndarray | th.Tensor  # type: ignore[assignment]
+    next_observations: np.ndarray | th.Tensor  # type: ignore[assignment]
+    actions: np.ndarray | th.Tensor  # type: ignore[assignment]
+    rewards: np.ndarray | th.Tensor  # type: ignore[assignment]
+    dones: np.ndarray | th.Tensor  # type: ignore[assignment]
+    timeouts: np.ndarray | th.Tensor  # type: ignore[assignment]
+    states: np.ndarray | th.Tensor
+    next_states: np.ndarray | th.Tensor
 
     def __init__(
         self,
@@ -129,7 +138,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
 
     def _write(self, array: np.ndarray | th.Tensor, rows: int | slice, value: np.ndarray) -> None:
         """``array[rows] = value``, for numpy and device storage."""
-        array[rows] = value if isinstance(array, np.ndarray) else th.as_tensor(value, device=array.device)
+        if isinstance(array, np.ndarray):
+            array[rows] = value
+        else:
+            array[rows] = th.as_tensor(value, device=array.device)
 
     def __getstate__(self) -> dict[str, Any]:
         # Pickled (``save_replay_buffer``) as numpy arrays, so that the file loads on any machine; the loading model
@@ -322,7 +334,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
-    def _take(self, array: np.ndarray | th.Tensor, *index: np.ndarray) -> th.Tensor:
+    def _take(self, array: np.ndarray | th.Tensor, *index: np.ndarray | th.Tensor) -> th.Tensor:
         """``array[index]`` as a tensor on the device, gathered where the array is stored."""
         if isinstance(array, np.ndarray):
             return th.as_tensor(array[index], device=self.device)
@@ -330,11 +342,13 @@ class MultiAgentReplayBuffer(ReplayBuffer):
 
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
+        rows: np.ndarray | th.Tensor = batch_inds
+        copies: np.ndarray | th.Tensor = env_inds
         if self.device_storage:  # the indices cross to the device once
-            batch_inds, env_inds = (th.as_tensor(i, device=self.device) for i in (batch_inds, env_inds))
+            rows, copies = th.as_tensor(batch_inds, device=self.device), th.as_tensor(env_inds, device=self.device)
 
         def take(array: np.ndarray | th.Tensor) -> th.Tensor:
-            return self._take(array, batch_inds, env_inds)
+            return self._take(array, rows, copies)
 
         def agent_major(x: th.Tensor) -> th.Tensor:
             # (batch, n_agents, ...) -> (n_agents, batch, ...)
@@ -433,8 +447,8 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these positions and copies, with the actors' windows."""
         flat = super()._gather(batch_inds, env_inds)
-        positions, mask = self.window_mask(batch_inds, env_inds)
-        mask = th.as_tensor(mask, device=self.device)
+        positions, in_episode = self.window_mask(batch_inds, env_inds)
+        mask = th.as_tensor(in_episode, device=self.device)
         # (batch, seq_len, n_agents, obs_dim), zero at masked positions
         windows = self._take(self.observations, positions, env_inds[:, None]) * mask[:, :, None, None]
         next_windows = th.cat([windows[:, 1:], flat.next_observations.transpose(0, 1)[:, None]], dim=1)
