@@ -18,13 +18,12 @@ Usage: ``python benchmarks/gpu.py [--device cuda] [--repeats 3] [--steps 500] [-
 """
 
 import argparse
-import json
 import os
 import statistics
 import time
 
 import torch as th
-from throughput import BATCH, build, time_learn, time_update
+from throughput import BATCH, build, record, time_learn, time_update
 
 from sb3_marl import MADDPG
 from sb3_marl.envs import make_vec_env
@@ -90,13 +89,12 @@ def main() -> None:
                 "torch": th.__version__,
                 "time": time.strftime("%Y-%m-%d %H:%M:%S"),
             }
-            print(
+            record(
+                args.out,
+                row,
                 f"{policy:18s} {seq_len or '-':>7} {storage:7s} {precision:4s} {row['update_ms']:9.2f} {rate:8.1f} "
                 f"{row['projected_2m_hours']:7.1f}",
-                flush=True,
             )
-            with open(args.out, "a") as f:
-                f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":

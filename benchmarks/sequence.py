@@ -19,13 +19,12 @@ Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5
 
 import argparse
 import itertools
-import json
 import os
 import statistics
 import time
 
 import torch as th
-from throughput import BATCH, build, time_learn, time_update
+from throughput import BATCH, build, record, time_learn, time_update
 from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_marl import MADDPG
@@ -206,14 +205,13 @@ def main() -> None:
                 "runs": run,
                 "time": time.strftime("%Y-%m-%d %H:%M:%S"),
             }
-            print(
+            record(
+                args.out,
+                row,
                 f"{policy:18s} {seq_len or '-':>7} {path:9s} {precision:4s} {row['steps_per_s']:8.1f} {update_ms:9.2f} "
                 f"{flops / 1e9:6.2f} {counted / 1e9:7.2f} {bmm_ms:7.2f} {row['bmm_gflop_per_s']:7.1f} "
                 f"{row['update_over_products']:10.2f}",
-                flush=True,
             )
-            with open(args.out, "a") as f:
-                f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,13 @@ def build(algo, n_agents: int, warmup: int, policy: str = "MlpPolicy", env=None,
     return model
 
 
+def record(out: str, row: dict, line: str) -> None:
+    """Print a result's table line and append the result to the JSON-lines file ``out``."""
+    print(line, flush=True)
+    with open(out, "a") as f:
+        f.write(json.dumps(row) + "\n")
+
+
 def time_learn(model, steps: int) -> float:
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
@@ -291,14 +298,13 @@ def main() -> None:
                     "time": time.strftime("%Y-%m-%d %H:%M:%S"),
                 }
                 prof = " ".join(f"{k}={v:.3f}" for k, v in row["profile_ms"].items())
-                print(
+                record(
+                    args.out,
+                    row,
                     f"{name:13s} {n_agents:2d} {mode:7s} {row['parameters']:7d} {row['steps_per_s']:8.1f} "
                     f"{row['update_ms']:9.2f} {row['floor_ms']:8.2f} {row['ratio']:5.2f} {precision:4s} "
                     f"{row['vs_first_mode']:8.2f}  {prof}",
-                    flush=True,
                 )
-                with open(args.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":
