@@ -334,36 +334,32 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         env_inds = self.rng.integers(0, self.n_copies, size=len(batch_inds))
         return self._gather(batch_inds, env_inds)
 
-    def _take(self, array: np.ndarray | th.Tensor, *index: np.ndarray | th.Tensor) -> th.Tensor:
-        """``array[index]`` as a tensor on the device, gathered where the array is stored."""
-        if isinstance(array, np.ndarray):
-            return th.as_tensor(array[index], device=self.device)
-        return array[tuple(th.as_tensor(i, device=array.device) for i in index)]
+    def _index(self, *index: np.ndarray) -> tuple[Any, ...]:
+        """Indices into the stored arrays: as they are for numpy storage, on the device for device storage."""
+        return tuple(th.as_tensor(i, device=self.device) for i in index) if self.device_storage else index
+
+    def _agent_major(self, x: np.ndarray | th.Tensor) -> th.Tensor:
+        """(batch, n_agents, ...) gathered from the store -> a contiguous (n_agents, batch, ...) tensor on the device."""
+        if isinstance(x, np.ndarray):  # numpy's copy is the faster one on its own arrays
+            return th.as_tensor(np.ascontiguousarray(np.swapaxes(x, 0, 1)), device=self.device)
+        return x.transpose(0, 1).contiguous()
 
     def _gather(self, batch_inds: np.ndarray, env_inds: np.ndarray) -> MultiAgentReplayBufferSamples:
         """The joint transitions at these buffer positions and env copies, as agent-major tensors."""
-        rows: np.ndarray | th.Tensor = batch_inds
-        copies: np.ndarray | th.Tensor = env_inds
-        if self.device_storage:  # the indices cross to the device once
-            rows, copies = th.as_tensor(batch_inds, device=self.device), th.as_tensor(env_inds, device=self.device)
-
-        def take(array: np.ndarray | th.Tensor) -> th.Tensor:
-            return self._take(array, rows, copies)
-
-        def agent_major(x: th.Tensor) -> th.Tensor:
-            # (batch, n_agents, ...) -> (n_agents, batch, ...)
-            return x.transpose(0, 1).contiguous()
-
-        dones = take(self.dones) * (1.0 - take(self.timeouts))
-        obs, next_obs = take(self.observations), take(self.next_observations)  # (batch, n_agents, obs_dim)
+        idx = self._index(batch_inds, env_inds)  # numpy or torch indexing, whichever the store is
+        dones = self.dones[idx] * (1.0 - self.timeouts[idx])
+        obs, next_obs = self.observations[idx], self.next_observations[idx]  # (batch, n_agents, obs_dim)
         if self.stores_states:
-            states, next_states = take(self.states), take(self.next_states)
+            states, next_states = self.states[idx], self.next_states[idx]
         else:
-            batch, state_index = len(batch_inds), th.as_tensor(self._state_index, device=self.device)
-            states = obs.reshape(batch, -1)[:, state_index]
-            next_states = next_obs.reshape(batch, -1)[:, state_index]
-        observations, next_observations = agent_major(obs), agent_major(next_obs)
-        actions = agent_major(take(self.actions))
+            batch, state_index = len(batch_inds), self._index(self._state_index)[0]
+            if isinstance(obs, np.ndarray):
+                states, next_states = obs.reshape(batch, -1)[:, state_index], next_obs.reshape(batch, -1)[:, state_index]
+            else:  # index_select: torch's advanced indexing along dim 1 is 5x slower on CPU
+                states = th.index_select(obs.reshape(batch, -1), 1, state_index)
+                next_states = th.index_select(next_obs.reshape(batch, -1), 1, state_index)
+        observations, next_observations = self._agent_major(obs), self._agent_major(next_obs)
+        actions = self._agent_major(self.actions[idx])
         if self.layout.discrete:
             sub_mask = th.as_tensor(self._sub_mask, device=self.device)
             actions = one_hot_actions(actions, self.layout.n_choices, sub_mask)
@@ -371,10 +367,10 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             observations=observations,
             actions=actions,
             next_observations=next_observations,
-            states=states,
-            next_states=next_states,
-            dones=agent_major(dones),
-            rewards=agent_major(take(self.rewards)),
+            states=th.as_tensor(states, device=self.device),
+            next_states=th.as_tensor(next_states, device=self.device),
+            dones=self._agent_major(dones),
+            rewards=self._agent_major(self.rewards[idx]),
             actor_inputs=(observations,),
             next_actor_inputs=(next_observations,),
         )
@@ -450,7 +446,8 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
         positions, in_episode = self.window_mask(batch_inds, env_inds)
         mask = th.as_tensor(in_episode, device=self.device)
         # (batch, seq_len, n_agents, obs_dim), zero at masked positions
-        windows = self._take(self.observations, positions, env_inds[:, None]) * mask[:, :, None, None]
+        windows = th.as_tensor(self.observations[self._index(positions, env_inds[:, None])], device=self.device)
+        windows = windows * mask[:, :, None, None]
         next_windows = th.cat([windows[:, 1:], flat.next_observations.transpose(0, 1)[:, None]], dim=1)
         next_mask = th.cat([mask[:, 1:], mask.new_ones(len(batch_inds), 1)], dim=1)
 
