@@ -9,9 +9,10 @@
 - The matrix products of one update, counted analytically from the architecture (:func:`update_products`) and
   checked against PyTorch's FLOP counter, and the time ``torch.bmm`` takes for exactly these products, measured in
   the same run: ``update / products`` is how far the update is from its arithmetic.
-- With ``--reference``, the attention actors are also timed with the last block computing every position's output
-  (the path before it computed the last position's only), and with ``--precision fp32 bf16`` each setting of
-  ``precision``; the variants alternate within each repeat, on one model.
+- With ``--reference``, the sequence actors are also timed on their reference paths: the attention actors' last
+  block computing every position's output (before it computed the last position's only, with its projections
+  folded), the LSTM backpropagating through autograd step by step (before its hand-written backward); with
+  ``--precision fp32 bf16`` each setting of ``precision``. The variants alternate within each repeat, on one model.
 
 Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50] [--reference]
 [--precision fp32 bf16]``
@@ -87,22 +88,39 @@ def update_products(model) -> list[Product]:
     extractor, seq_len = actor.extractor, policy.seq_len
     d = extractor.features_dim
     if extractor.kind == "lstm":
-        inputs = [(n, b * seq_len, o, 4 * d)]
-        steps = [(n, b, d, 4 * d)] * seq_len
-        # the first step's hidden state is zero, a constant: no input gradient there
-        products += _passes(inputs + steps, 2, 0, 1) + _passes(steps[1:], 0, 1, 0)
+        products += _passes([(n, b * seq_len, o, 4 * d)], 2, 0, 1)  # the input half of the gates
+        steps = [(n, b, d, 4 * d)] * (seq_len - 1)  # the first step's hidden state is zero: no product there
+        if extractor.lstm.hand_backward:
+            # the hidden-to-gates weights' gradient is one product over all steps
+            products += _passes(steps, 2, 1, 0) + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
+        else:  # autograd also runs the first step's product by zero, forward and for the weights
+            products += _passes([(n, b, d, 4 * d)], 2, 0, 1) + _passes(steps, 2, 1, 1)
         return products + _passes(head, 2, 1, 1)
-    heads = extractor.blocks[0].n_heads
+    blocks = extractor.blocks
+    heads = blocks[0].n_heads
     dh = d // heads
-    products += _passes([(n, b * seq_len, o, d)], 2, 0, 1)  # the embedding
-    for i, block in enumerate(extractor.blocks):
-        queries = 1 if i == len(extractor.blocks) - 1 and extractor.last_query_only else seq_len
-        tokens, q_tokens = b * seq_len, b * queries
-        layers = [(n, tokens, d, d)] * 2 + [(n, q_tokens, d, d)] * 2  # keys, values; queries, output projection
-        layers += [(n * b * heads, queries, dh, seq_len), (n * b * heads, queries, seq_len, dh)]  # scores, mixing
-        if block.ff is not None:
-            layers += _mlp(n, q_tokens, [d, block.ff[0].out_features, d])
-        products += _passes(layers, 2, 1, 1)
+    folded_embedding = extractor.last_query_only and len(blocks) == 1
+    if not folded_embedding:
+        products += _passes([(n, b * seq_len, o, d)], 2, 0, 1)  # the embedding of every position
+    for i, block in enumerate(blocks):
+        last = i == len(blocks) - 1 and extractor.last_query_only
+        rows = b if last else b * seq_len
+        ff = _mlp(n, rows, [d, block.ff[0].out_features, d]) if block.ff is not None else []
+        if not last:  # every position
+            layers = [(n, rows, d, d)] * 4  # queries, keys, values, output projection
+            layers += [(n * b * heads, seq_len, dh, seq_len), (n * b * heads, seq_len, seq_len, dh)]  # scores, mixing
+            products += _passes(layers + ff, 2, 1, 1)
+            continue
+        # the last position, the key and value projections folded (AgentAttentionBlock.forward_last)
+        layers = [(n, b, d, d)] * 2 + [(n * heads, b, dh, d), (n * heads, b, d, dh)] + ff  # q, out; W_k^T q, W_v
+        if not folded_embedding:  # the window is the previous block's output: both operands have gradients
+            products += _passes(layers + [(n * b, heads, d, seq_len), (n * b, heads, seq_len, d)], 2, 1, 1)
+            continue
+        # the window is data and the position codes a constant: one backward product each for their products
+        layers += [(n, b * heads, d, o), (n, b * heads, o, d)]  # W_e^T (W_k^T q); W_e (sum_l p_l u_l)
+        constant = [(n * b, heads, o, seq_len), (n * b, heads, seq_len, o)]  # against the window
+        constant += [(1, n * b * heads, d, seq_len), (1, n * b * heads, seq_len, d)]  # against the position codes
+        products += _passes([(n, b, o, d)], 2, 0, 1) + _passes(layers, 2, 1, 1) + _passes(constant, 2, 1, 0)
     return products + _passes(head, 2, 1, 1)
 
 
@@ -113,8 +131,8 @@ def product_flops(products: list[Product]) -> float:
 def counted_flops(model) -> float:
     """
     The FLOPs of the products of one ``train(1)``, as PyTorch's FLOP counter records them (the cross-check). It does
-    not count the CPU's fused attention kernel, which the target actor runs (dropout off): 2 products fewer than
-    :func:`update_products` for attention actors.
+    not count the CPU's fused attention kernel, which the target actor runs (dropout off) in the blocks that compute
+    every position: 2 products per such block fewer than :func:`update_products`.
     """
     counter = FlopCounterMode(display=False)
     with counter:
@@ -138,11 +156,14 @@ def product_ms(products: list[Product], repeats: int = 5) -> float:
 
 
 def use(model, path: str, precision: str) -> None:
-    """Set the model's variant: ``path`` ``"last"`` or ``"reference"`` (attention actors), and its ``precision``."""
+    """Set the model's variant: ``path`` ``"fast"`` or ``"reference"`` (sequence actors), and its ``precision``."""
     model.precision = precision  # read at every update
     for actor in (model.actor, model.actor_target):
-        if getattr(actor, "extractor", None) is not None and actor.extractor.kind != "lstm":
-            actor.extractor.last_query_only = path == "last"
+        extractor = getattr(actor, "extractor", None)
+        if extractor is not None and extractor.kind == "lstm":
+            extractor.lstm.hand_backward = path == "fast"
+        elif extractor is not None:
+            extractor.last_query_only = path == "fast"
 
 
 def main() -> None:
@@ -153,7 +174,7 @@ def main() -> None:
     parser.add_argument("--seq-lens", type=int, nargs="+", default=[5, 20, 50])
     parser.add_argument("--out", default="benchmarks/results/sequence.jsonl")
     parser.add_argument(
-        "--reference", action="store_true", help="also time the attention actors' last block on every position"
+        "--reference", action="store_true", help="also time the sequence actors' reference paths"
     )
     parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
     args = parser.parse_args()
@@ -172,8 +193,7 @@ def main() -> None:
         f"{'counted':>7s} {'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
     )
     for policy, seq_len in configs:
-        attention = policy in ("AttentionPolicy", "TransformerPolicy")
-        paths = ["last"] + (["reference"] if args.reference and attention else [])
+        paths = ["fast"] + (["reference"] if args.reference and seq_len else [])
         variants = [(path, precision) for path in paths for precision in args.precision]
         runs = {variant: {"steps_per_s": [], "update_ms": []} for variant in variants}
         kwargs = {"seq_len": seq_len} if seq_len else {}

@@ -8,6 +8,7 @@ from toy_envs import CueEnv
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
+from sb3_marl.common.torch_layers import AgentLSTM, AgentSequenceExtractor
 from sb3_marl.envs import make_vec_env
 
 SEQUENCE_POLICIES = ["LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
@@ -127,6 +128,71 @@ def test_last_position_path_equals_every_position(policy, n_layers):
         model.train(gradient_steps=10, batch_size=32)
     for fast, reference in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
         th.testing.assert_close(fast, reference, rtol=0, atol=1e-4)  # a tenth of one Adam step of the actor (lr 1e-3)
+
+
+def _window(seq_len: int, input_dim: int) -> tuple[th.Tensor, th.Tensor]:
+    """Windows of 3 agents, batch 16, some with a masked prefix (zeros there, as the buffer writes them)."""
+    windows = th.randn(3, 16, seq_len, input_dim)
+    mask = th.ones(16, seq_len, dtype=th.bool)
+    mask[:5, : seq_len - 1] = False
+    mask[5:9, : seq_len // 2] = False
+    return windows * mask[None, :, :, None], mask
+
+
+def _gradients(module: th.nn.Module, windows: th.Tensor, mask: th.Tensor, bf16: bool = False):
+    """The output and the gradients of a random linear function of it (not of its square: LayerNorm makes that
+    constant) with respect to the windows and every parameter."""
+    module.zero_grad()
+    windows = windows.clone().requires_grad_(True)
+    with th.autocast("cpu", dtype=th.bfloat16, enabled=bf16):
+        out = module(windows, mask)
+    (out.float() * th.randn(out.shape, generator=th.Generator().manual_seed(1))).sum().backward()
+    grads = {name: param.grad for name, param in module.named_parameters()}
+    return out.detach(), windows.grad, grads
+
+
+@pytest.mark.parametrize("seq_len", [1, 2, 6])
+def test_lstm_backward_equals_autograd(seq_len):
+    """
+    The LSTM's hand-written backward against autograd step by step: the same output and window gradient, bit for
+    bit, and the same weight gradients up to the order of their sums (one product over all steps instead of one per
+    step, time-major rows); under bf16 autocast, within its rounding.
+    """
+    th.manual_seed(0)
+    lstm = AgentLSTM(3, 5, 8)
+    windows, mask = _window(seq_len, 5)
+    for bf16, atol in ((False, 1e-6), (True, 2e-2)):
+        fast = _gradients(lstm, windows, mask, bf16)
+        lstm.hand_backward = False
+        reference = _gradients(lstm, windows, mask, bf16)
+        lstm.hand_backward = True
+        if not bf16:
+            assert th.equal(fast[0], reference[0]) and th.equal(fast[1], reference[1])
+        for name, grad in reference[2].items():
+            th.testing.assert_close(fast[2][name], grad, rtol=0, atol=atol * grad.abs().max().item(), msg=name)
+
+
+@pytest.mark.parametrize("kind, n_layers", [("attention", 1), ("transformer", 1), ("transformer", 2)])
+def test_folded_attention_gradients(kind, n_layers):
+    """
+    The last block's folded attention (and the one block's folded embedding) against the every-position path: the
+    same output and gradients up to float rounding; the last block's key bias gets no gradient, its true gradient
+    being zero (the softmax cancels it).
+    """
+    th.manual_seed(0)
+    extractor = AgentSequenceExtractor(3, 5, 6, kind, hidden_size=16, n_heads=4, ff_dim=32, dropout=0.0, n_layers=n_layers)
+    windows, mask = _window(6, 5)
+    fast = _gradients(extractor, windows, mask)
+    extractor.last_query_only = False
+    reference = _gradients(extractor, windows, mask)
+    th.testing.assert_close(fast[0], reference[0], rtol=0, atol=1e-5)
+    th.testing.assert_close(fast[1], reference[1], rtol=0, atol=1e-5 * reference[1].abs().max().item())
+    assert fast[2][f"blocks.{n_layers - 1}.key.bias"] is None
+    for name, grad in reference[2].items():
+        if name.endswith("key.bias"):  # zero in exact arithmetic: rounding noise in the reference, every block
+            assert grad.abs().max() < 1e-5 and (fast[2][name] is None or fast[2][name].abs().max() < 1e-5)
+        else:
+            th.testing.assert_close(fast[2][name], grad, rtol=0, atol=1e-5 * grad.abs().max().item(), msg=name)
 
 
 def test_memory_task_needs_the_lstm():

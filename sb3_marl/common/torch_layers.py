@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import torch as th
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 
 def _uniform_fan_in_(tensor: th.Tensor, fan_in: int) -> None:
@@ -313,6 +314,109 @@ def sinusoidal_positions(seq_len: int, dim: int) -> th.Tensor:
     return codes
 
 
+def _lstm_cell(gates: th.Tensor, c: th.Tensor, keep: th.Tensor) -> tuple[th.Tensor, th.Tensor, tuple[th.Tensor, ...]]:
+    """
+    The element-wise half of an LSTM step, gates in the order input, forget, output, cell.
+
+    :param gates: (..., 4 * hidden) pre-activations
+    :param c: the previous cell state
+    :param keep: 1 on real steps, 0 on masked ones (the masked positions of a window are a prefix, before the
+        episode start or the buffer's write boundary: zeroing the state there is the same as skipping them)
+    :return: the hidden and cell states, and what the backward reads (the three sigmoids, the cell candidate,
+        ``tanh`` of the new cell state)
+    """
+    hidden = gates.shape[-1] // 4
+    sig = th.sigmoid(gates[..., : 3 * hidden])
+    g = th.tanh(gates[..., 3 * hidden :])
+    c = (sig[..., hidden : 2 * hidden] * c + sig[..., :hidden] * g) * keep
+    tanh_c = th.tanh(c)
+    return sig[..., 2 * hidden :] * tanh_c, c, (sig, g, tanh_c)
+
+
+def _lstm_cell_backward(
+    grad_h: th.Tensor, grad_c: th.Tensor | None, saved: Sequence[th.Tensor], keep: th.Tensor, grad_gates: th.Tensor
+) -> th.Tensor:
+    """
+    The backward of :func:`_lstm_cell`, the operations autograd would run, writing the gates' gradient into
+    ``grad_gates``.
+
+    :param grad_h: gradient of the step's hidden state
+    :param grad_c: gradient of its cell state from the next step (None at the last step)
+    :param saved: what the forward saved, and the previous cell state
+    :param keep: the step's mask, as in the forward
+    :param grad_gates: where the gates' gradient goes, (..., 4 * hidden)
+    :return: the gradient of the previous cell state
+    """
+    sig, g, tanh_c, c_prev = saved
+    hidden = g.shape[-1]
+    i, f, o = sig[..., :hidden], sig[..., hidden : 2 * hidden], sig[..., 2 * hidden :]
+    th.mul(grad_h, tanh_c, out=grad_gates[..., 2 * hidden : 3 * hidden])
+    grad_new = th.ops.aten.tanh_backward(grad_h * o, tanh_c)
+    if grad_c is not None:
+        grad_new = grad_c + grad_new
+    grad_new = grad_new * keep
+    th.mul(grad_new, g, out=grad_gates[..., :hidden])
+    th.mul(grad_new, c_prev, out=grad_gates[..., hidden : 2 * hidden])
+    th.mul(grad_new, i, out=grad_gates[..., 3 * hidden :])
+    sig_grad, g_grad = grad_gates[..., : 3 * hidden], grad_gates[..., 3 * hidden :]
+    th.ops.aten.sigmoid_backward.grad_input(sig_grad, sig, grad_input=sig_grad)
+    th.ops.aten.tanh_backward.grad_input(g_grad, g, grad_input=g_grad)
+    return grad_new * f
+
+
+class _LstmLayer(th.autograd.Function):
+    """
+    The recurrence of :class:`AgentLSTM` over a window, with a hand-written backward: the gates' gradient of every
+    step goes into one tensor (autograd zero-fills and copies a full-size gradient for each of the five slices of
+    the gates, then stacks the steps), and the hidden-to-gates weights get their gradient from one product over all
+    steps instead of one per step. The element-wise operations are autograd's, so the values are the same up to
+    the order of the weight gradients' sums.
+
+    Inputs: the input half of the gates, time-major ``(n_groups, seq_len, batch, 4 * hidden)``; the hidden-to-gates
+    weights; the masks ``(seq_len, 1, batch, 1)``. Output: the last hidden state.
+    """
+
+    @staticmethod
+    def forward(ctx, gates_in: th.Tensor, hidden_gates: th.Tensor, keep: th.Tensor) -> th.Tensor:
+        groups, seq_len, batch, _ = gates_in.shape
+        weight = hidden_gates.to(gates_in.dtype)  # as autocast casts it (a no-op in fp32)
+        c = keep.new_zeros(groups, batch, hidden_gates.shape[1])
+        hs, saved = [], []
+        for t in range(seq_len):
+            # the first step's hidden state is zero: its gates are the input half
+            gates = gates_in[:, t] if t == 0 else th.baddbmm(gates_in[:, t], hs[-1].to(weight.dtype), weight)
+            h, c_new, cell = _lstm_cell(gates, c, keep[t])
+            hs.append(h)
+            saved += [*cell, c]
+            c = c_new
+        ctx.save_for_backward(weight, keep, *hs[:-1], *saved)
+        return h
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad_h: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        weight, keep, *tensors = ctx.saved_tensors
+        seq_len = keep.shape[0]
+        hs, saved = tensors[: seq_len - 1], tensors[seq_len - 1 :]
+        groups, batch, hidden = grad_h.shape
+        grad_gates = saved[0].new_empty(groups, seq_len, batch, 4 * hidden)
+        weight_t = weight.transpose(1, 2)
+        grad_c = None
+        for t in reversed(range(seq_len)):
+            grad_c = _lstm_cell_backward(grad_h, grad_c, saved[4 * t : 4 * t + 4], keep[t], grad_gates[:, t])
+            if t > 0:
+                grad_h = th.bmm(grad_gates[:, t], weight_t)
+        grad_weight = None
+        if ctx.needs_input_grad[1]:
+            if seq_len == 1:
+                grad_weight = th.zeros_like(weight)
+            else:
+                h_prev = th.stack(hs, dim=1).view(groups, (seq_len - 1) * batch, hidden).to(weight.dtype)
+                later = grad_gates[:, 1:].reshape(groups, (seq_len - 1) * batch, 4 * hidden)
+                grad_weight = th.bmm(h_prev.transpose(1, 2), later)
+        return grad_gates, grad_weight, None
+
+
 class AgentLSTM(nn.Module):
     """
     An LSTM per agent over a window, all agents in one call per time step (windows are short: the loop is
@@ -331,6 +435,9 @@ class AgentLSTM(nn.Module):
         self.hidden_gates = nn.Parameter(th.empty(n_groups, hidden_size, 4 * hidden_size))
         for param in (self.input_gates.weight, self.input_gates.bias, self.hidden_gates):
             _uniform_fan_in_(param, hidden_size)  # nn.LSTM's initialisation
+        #: the recurrence backpropagates by hand (False: through autograd step by step, the reference; the same values
+        #: up to the order of the weight gradients' sums)
+        self.hand_backward = True
 
     def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """
@@ -339,21 +446,18 @@ class AgentLSTM(nn.Module):
         :return: the last hidden state, (n_groups, batch, hidden_size)
         """
         groups, batch, seq_len, _ = x.shape
+        keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1)
+        if self.hand_backward:
+            # time-major: each step's gates, and their gradient, are contiguous
+            gates_in = self.input_gates(x.transpose(1, 2).reshape(groups, seq_len * batch, -1))
+            return _LstmLayer.apply(gates_in.view(groups, seq_len, batch, -1), self.hidden_gates, keep)
         gates_in = self.input_gates(x.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1)
         h = x.new_zeros(groups, batch, self.hidden_size)
         c = x.new_zeros(groups, batch, self.hidden_size)
         # unbind, not gates_in[:, :, t]: each indexing's backward would allocate and zero-fill all of gates_in.
         steps = gates_in.unbind(dim=2)
-        keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1).unbind(dim=0)
-        hidden = self.hidden_size
         for t in range(seq_len):
-            gates = th.baddbmm(steps[t], h, self.hidden_gates)
-            sig = th.sigmoid(gates[..., : 3 * hidden])
-            i, f, o = sig[..., :hidden], sig[..., hidden : 2 * hidden], sig[..., 2 * hidden :]
-            # The masked positions of a window are a prefix (before the episode start or the buffer's write
-            # boundary): zeroing the state there is the same as skipping them.
-            c = (f * c + i * th.tanh(gates[..., 3 * hidden :])) * keep[t]
-            h = o * th.tanh(c)
+            h, c, _ = _lstm_cell(th.baddbmm(steps[t], h, self.hidden_gates), c, keep[t])
         return h
 
 
@@ -388,34 +492,89 @@ class AgentAttentionBlock(nn.Module):
     def _drop(self, x: th.Tensor) -> th.Tensor:
         return nn.functional.dropout(x, self.dropout, self.training)
 
+    def _feed_forward(self, x: th.Tensor) -> th.Tensor:
+        if self.ff is None or self.norm2 is None:
+            return x
+        return self.norm2(x + self._drop(self.ff[1](self._drop(th.relu(self.ff[0](x))))))
+
     def forward(self, x: th.Tensor, mask: th.Tensor, last_only: bool = False) -> th.Tensor:
         """
         :param x: (n_groups, batch * seq_len, d_model)
         :param mask: (batch, seq_len), True on real steps
         :param last_only: compute the output at the last position only (every position is still attended to):
-            what the actor reads of its last block. The same values, up to float rounding, for ``1 / seq_len`` of
-            the queries, output projection and feed-forward products.
+            what the actor reads of its last block (:meth:`forward_last`)
         :return: same shape as ``x``; (n_groups, batch, d_model) with ``last_only``
         """
         groups, batch, seq_len = x.shape[0], mask.shape[0], mask.shape[1]
         d_model, heads = x.shape[-1], self.n_heads
+        if last_only:
+            tokens = x.view(groups, batch, seq_len, d_model)
+            return self.forward_last(tokens[:, :, -1], mask, tokens)
 
-        def split_heads(t: th.Tensor, length: int) -> th.Tensor:
-            return t.view(groups * batch, length, heads, d_model // heads).transpose(1, 2)
+        def split_heads(t: th.Tensor) -> th.Tensor:
+            return t.view(groups * batch, seq_len, heads, d_model // heads).transpose(1, 2)
 
-        queries = x.view(groups, batch, seq_len, d_model)[:, :, -1] if last_only else x
-        n_queries = 1 if last_only else seq_len
-        q = split_heads(self.query(queries), n_queries)
-        k, v = (split_heads(proj(x), seq_len) for proj in (self.key, self.value))
+        q, k, v = (split_heads(proj(x)) for proj in (self.query, self.key, self.value))
         attn_mask = mask.repeat(groups, 1).view(groups * batch, 1, 1, seq_len)  # keys that may be attended to
         y = nn.functional.scaled_dot_product_attention(
             q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0
         )
-        y = y.transpose(1, 2).reshape(groups, batch * n_queries, d_model)
-        x = self.norm1(queries + self._drop(self.out(y)))
-        if self.ff is not None and self.norm2 is not None:
-            x = self.norm2(x + self._drop(self.ff[1](self._drop(th.relu(self.ff[0](x))))))
-        return x
+        y = y.transpose(1, 2).reshape(groups, batch * seq_len, d_model)
+        return self._feed_forward(self.norm1(x + self._drop(self.out(y))))
+
+    def forward_last(
+        self,
+        queries: th.Tensor,
+        mask: th.Tensor,
+        tokens: th.Tensor,
+        embed: AgentLinear | None = None,
+        positions: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """
+        The block's output at the last position only, its query attending to every position, with the key and value
+        projections folded into the query and the attention weights, so no position but the last is projected.
+
+        A head's score of position ``l`` is ``q . (W_k x_l + b_k) = (W_k^T q) . x_l + q . b_k``; ``q . b_k`` is
+        the same at every position, so the softmax cancels it (``b_k``'s gradient is exactly zero, as in exact
+        arithmetic). Its output is ``sum_l p_l (W_v x_l + b_v) = W_v (sum_l p_l x_l) + b_v sum_l p_l``. Where the
+        block's input is an embedding, ``x_l = W_e u_l + b_e + pos_l`` (the first block of an actor), the fold goes
+        through it too: the scores are ``(W_e^T W_k^T q) . u_l + (W_k^T q) . pos_l`` and the mix is
+        ``W_e (sum_l p_l u_l) + b_e sum_l p_l + sum_l p_l pos_l``, so nothing of the size of the window times
+        ``d_model`` is computed at all. The same values as the every-position path up to float rounding, for
+        about ``2 d^2 + 2 heads L (k + d)`` multiply-adds per sample instead of ``(2 L + 4) d^2 + 2 L d``.
+
+        :param queries: the block's input at the last position, (n_groups, batch, d_model)
+        :param mask: (batch, seq_len), True on real steps
+        :param tokens: the window, (n_groups, batch, seq_len, k): the block's input at every position itself
+            (k = d_model), or what ``embed`` embeds
+        :param embed: the embedding the block's input comes from (None: ``tokens`` is the input)
+        :param positions: the position codes added after the embedding, (seq_len, d_model)
+        :return: (n_groups, batch, d_model)
+        """
+        groups, batch, seq_len, _ = tokens.shape
+        d_model, heads = queries.shape[-1], self.n_heads
+        head_dim = d_model // heads
+        q = self.query(queries).view(groups, batch, heads, head_dim) / math.sqrt(head_dim)
+        folded = th.einsum("gbhj,gihj->gbhi", q, self.key.weight.view(groups, d_model, heads, head_dim))  # W_k^T q
+        token_query = folded if embed is None else th.einsum("gbhi,gki->gbhk", folded, embed.weight)
+        scores = th.matmul(token_query, tokens.transpose(2, 3))  # (n_groups, batch, heads, seq_len)
+        if positions is not None:
+            scores = scores + th.matmul(folded, positions.t())
+        scores = scores.masked_fill(~mask.view(1, batch, 1, seq_len), float("-inf"))
+        weights = self._drop(th.softmax(scores, dim=-1))
+        # the weights sum to 1, but not under dropout
+        total = weights.sum(-1, keepdim=True) if self.training and self.dropout > 0 else None
+        mixed = th.matmul(weights, tokens)  # sum_l p_l u_l, (n_groups, batch, heads, k)
+        if embed is not None:
+            mixed = th.einsum("gbhk,gki->gbhi", mixed, embed.weight)
+            embed_bias = embed.bias.unsqueeze(1)
+            mixed = mixed + (embed_bias if total is None else embed_bias * total)
+        if positions is not None:
+            mixed = mixed + th.matmul(weights, positions)
+        y = th.einsum("gbhi,gihj->gbhj", mixed, self.value.weight.view(groups, d_model, heads, head_dim))
+        value_bias = self.value.bias.view(groups, 1, heads, head_dim)
+        y = (y + (value_bias if total is None else value_bias * total)).reshape(groups, batch, d_model)
+        return self._feed_forward(self.norm1(queries + self._drop(self.out(y))))
 
 
 class AgentSequenceExtractor(nn.Module):
@@ -449,7 +608,9 @@ class AgentSequenceExtractor(nn.Module):
         if kind not in ("lstm", "attention", "transformer"):
             raise ValueError(f"Unknown sequence extractor {kind!r}; expected 'lstm', 'attention' or 'transformer'.")
         self.kind, self.features_dim = kind, hidden_size
-        #: the last attention block computes the last position's output only (False: every position's, the reference)
+        #: the last attention block computes the last position's output only, folding its key and value projections
+        #: (and, for a single block, the embedding) into the query and the weights (False: every position's, the
+        #: reference)
         self.last_query_only = True
         if kind == "lstm":
             self.lstm = AgentLSTM(n_groups, input_dim, hidden_size)
@@ -470,6 +631,10 @@ class AgentSequenceExtractor(nn.Module):
         if self.kind == "lstm":
             return self.lstm(windows, mask)
         groups, batch, seq_len, _ = windows.shape
+        if self.last_query_only and len(self.blocks) == 1:
+            # the one block folds the embedding in: only the last position is embedded
+            last = self.embed(windows[:, :, -1]) + self.positions[-1]
+            return self.blocks[0].forward_last(last, mask, windows, self.embed, self.positions)
         x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
         x = x.view(groups, batch * seq_len, -1)
         for block in self.blocks[:-1]:
