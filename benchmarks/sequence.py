@@ -89,12 +89,14 @@ def update_products(model) -> list[Product]:
     d = extractor.features_dim
     if extractor.kind == "lstm":
         products += _passes([(n, b * seq_len, o, 4 * d)], 2, 0, 1)  # the input half of the gates
-        steps = [(n, b, d, 4 * d)] * (seq_len - 1)  # the first step's hidden state is zero: no product there
+        step = (n, b, d, 4 * d)
+        # the target actor (no gradients) runs the step-by-step loop, the first step's product by zero included
+        products += _passes([step] * seq_len, 1, 0, 0)
         if extractor.lstm.hand_backward:
-            # the hidden-to-gates weights' gradient is one product over all steps
-            products += _passes(steps, 2, 1, 0) + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
-        else:  # autograd also runs the first step's product by zero, forward and for the weights
-            products += _passes([(n, b, d, 4 * d)], 2, 0, 1) + _passes(steps, 2, 1, 1)
+            # no product at the first step; the hidden-to-gates weights' gradient is one product over all steps
+            products += _passes([step] * (seq_len - 1), 1, 1, 0) + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
+        else:  # the first step's hidden state is a constant: no input gradient there
+            products += _passes([step], 1, 0, 1) + _passes([step] * (seq_len - 1), 1, 1, 1)
         return products + _passes(head, 2, 1, 1)
     blocks = extractor.blocks
     heads = blocks[0].n_heads
@@ -116,10 +118,10 @@ def update_products(model) -> list[Product]:
         if not folded_embedding:  # the window is the previous block's output: both operands have gradients
             products += _passes(layers + [(n * b, heads, d, seq_len), (n * b, heads, seq_len, d)], 2, 1, 1)
             continue
+        # W_e^T (W_k^T q); W_e (sum_l p_l u_l); sum_l p_l (b_e + pos_l)
+        layers += [(n, b * heads, d, o), (n, b * heads, o, d), (n, b * heads, seq_len, d)]
         # the window is data and the position codes a constant: one backward product each for their products
-        layers += [(n, b * heads, d, o), (n, b * heads, o, d)]  # W_e^T (W_k^T q); W_e (sum_l p_l u_l)
-        constant = [(n * b, heads, o, seq_len), (n * b, heads, seq_len, o)]  # against the window
-        constant += [(1, n * b * heads, d, seq_len), (1, n * b * heads, seq_len, d)]  # against the position codes
+        constant = [(n * b, heads, o, seq_len), (n * b, heads, seq_len, o), (1, n * b * heads, d, seq_len)]
         products += _passes([(n, b, o, d)], 2, 0, 1) + _passes(layers, 2, 1, 1) + _passes(constant, 2, 1, 0)
     return products + _passes(head, 2, 1, 1)
 

@@ -447,8 +447,9 @@ class AgentLSTM(nn.Module):
         """
         groups, batch, seq_len, _ = x.shape
         keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1)
-        if self.hand_backward:
-            # time-major: each step's gates, and their gradient, are contiguous
+        if self.hand_backward and th.is_grad_enabled():
+            # time-major: each step's gates, and their gradient, are contiguous (without gradients the step-by-step
+            # loop is faster: it keeps no step's tensors)
             gates_in = self.input_gates(x.transpose(1, 2).reshape(groups, seq_len * batch, -1))
             return _LstmLayer.apply(gates_in.view(groups, seq_len, batch, -1), self.hidden_gates, keep)
         gates_in = self.input_gates(x.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1)
@@ -548,32 +549,33 @@ class AgentAttentionBlock(nn.Module):
         :param tokens: the window, (n_groups, batch, seq_len, k): the block's input at every position itself
             (k = d_model), or what ``embed`` embeds
         :param embed: the embedding the block's input comes from (None: ``tokens`` is the input)
-        :param positions: the position codes added after the embedding, (seq_len, d_model)
+        :param positions: the position codes added after the embedding, (seq_len, d_model) (with ``embed``)
         :return: (n_groups, batch, d_model)
         """
-        groups, batch, seq_len, _ = tokens.shape
+        groups, batch, seq_len, width = tokens.shape
         d_model, heads = queries.shape[-1], self.n_heads
         head_dim = d_model // heads
         q = self.query(queries).view(groups, batch, heads, head_dim) / math.sqrt(head_dim)
-        folded = th.einsum("gbhj,gihj->gbhi", q, self.key.weight.view(groups, d_model, heads, head_dim))  # W_k^T q
-        token_query = folded if embed is None else th.einsum("gbhi,gki->gbhk", folded, embed.weight)
-        scores = th.matmul(token_query, tokens.transpose(2, 3))  # (n_groups, batch, heads, seq_len)
-        if positions is not None:
-            scores = scores + th.matmul(folded, positions.t())
+        # W_k^T q, made contiguous (groups, batch * heads, d_model) so the products below need no copies
+        folded = th.einsum("gbhj,gihj->gbhi", q, self.key.weight.view(groups, d_model, heads, head_dim))
+        folded = folded.reshape(groups, batch * heads, d_model)
+        token_query = folded if embed is None else th.bmm(folded, embed.weight.transpose(1, 2))
+        scores = th.matmul(token_query.view(groups, batch, heads, width), tokens.transpose(2, 3))
+        if embed is not None:
+            scores = scores + th.matmul(folded, positions.t()).view(groups, batch, heads, seq_len)
         scores = scores.masked_fill(~mask.view(1, batch, 1, seq_len), float("-inf"))
         weights = self._drop(th.softmax(scores, dim=-1))
-        # the weights sum to 1, but not under dropout
-        total = weights.sum(-1, keepdim=True) if self.training and self.dropout > 0 else None
-        mixed = th.matmul(weights, tokens)  # sum_l p_l u_l, (n_groups, batch, heads, k)
+        mixed = th.matmul(weights, tokens).view(groups, batch * heads, width)  # sum_l p_l u_l
         if embed is not None:
-            mixed = th.einsum("gbhk,gki->gbhi", mixed, embed.weight)
-            embed_bias = embed.bias.unsqueeze(1)
-            mixed = mixed + (embed_bias if total is None else embed_bias * total)
-        if positions is not None:
-            mixed = mixed + th.matmul(weights, positions)
-        y = th.einsum("gbhi,gihj->gbhj", mixed, self.value.weight.view(groups, d_model, heads, head_dim))
+            # sum_l p_l (b_e + pos_l) holds b_e sum_l p_l, which is b_e but under dropout
+            offsets = th.bmm(weights.view(groups, batch * heads, seq_len), (embed.bias + positions))
+            mixed = th.baddbmm(offsets, mixed, embed.weight)
+        value_weight = self.value.weight.view(groups, d_model, heads, head_dim)
+        y = th.einsum("gbhi,gihj->gbhj", mixed.view(groups, batch, heads, d_model), value_weight)
         value_bias = self.value.bias.view(groups, 1, heads, head_dim)
-        y = (y + (value_bias if total is None else value_bias * total)).reshape(groups, batch, d_model)
+        if self.training and self.dropout > 0:  # the weights sum to 1, but not under dropout
+            value_bias = value_bias * weights.sum(-1, keepdim=True)
+        y = (y + value_bias).reshape(groups, batch, d_model)
         return self._feed_forward(self.norm1(queries + self._drop(self.out(y))))
 
 
