@@ -5,6 +5,7 @@ import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import torch as th
 from torch import nn
@@ -381,7 +382,8 @@ class _LstmLayer(th.autograd.Function):
         groups, seq_len, batch, _ = gates_in.shape
         weight = hidden_gates.to(gates_in.dtype)  # as autocast casts it (a no-op in fp32)
         c = keep.new_zeros(groups, batch, hidden_gates.shape[1])
-        hs, saved = [], []
+        hs: list[th.Tensor] = []
+        saved: list[th.Tensor] = []
         for t in range(seq_len):
             # the first step's hidden state is zero: its gates are the input half
             gates = gates_in[:, t] if t == 0 else th.baddbmm(gates_in[:, t], hs[-1].to(weight.dtype), weight)
@@ -528,8 +530,7 @@ class AgentAttentionBlock(nn.Module):
         queries: th.Tensor,
         mask: th.Tensor,
         tokens: th.Tensor,
-        embed: AgentLinear | None = None,
-        positions: th.Tensor | None = None,
+        embedding: tuple[AgentLinear, th.Tensor] | None = None,
     ) -> th.Tensor:
         """
         The block's output at the last position only, its query attending to every position, with the key and value
@@ -547,9 +548,9 @@ class AgentAttentionBlock(nn.Module):
         :param queries: the block's input at the last position, (n_groups, batch, d_model)
         :param mask: (batch, seq_len), True on real steps
         :param tokens: the window, (n_groups, batch, seq_len, k): the block's input at every position itself
-            (k = d_model), or what ``embed`` embeds
-        :param embed: the embedding the block's input comes from (None: ``tokens`` is the input)
-        :param positions: the position codes added after the embedding, (seq_len, d_model) (with ``embed``)
+            (k = d_model), or what ``embedding`` embeds
+        :param embedding: where the block's input comes from, the embedding layer and the position codes added
+            after it, (seq_len, d_model) (None: ``tokens`` is the input)
         :return: (n_groups, batch, d_model)
         """
         groups, batch, seq_len, width = tokens.shape
@@ -559,16 +560,17 @@ class AgentAttentionBlock(nn.Module):
         # W_k^T q, made contiguous (groups, batch * heads, d_model) so the products below need no copies
         folded = th.einsum("gbhj,gihj->gbhi", q, self.key.weight.view(groups, d_model, heads, head_dim))
         folded = folded.reshape(groups, batch * heads, d_model)
-        token_query = folded if embed is None else th.bmm(folded, embed.weight.transpose(1, 2))
+        token_query = folded if embedding is None else th.bmm(folded, embedding[0].weight.transpose(1, 2))
         scores = th.matmul(token_query.view(groups, batch, heads, width), tokens.transpose(2, 3))
-        if embed is not None:
-            scores = scores + th.matmul(folded, positions.t()).view(groups, batch, heads, seq_len)
+        if embedding is not None:
+            scores = scores + th.matmul(folded, embedding[1].t()).view(groups, batch, heads, seq_len)
         scores = scores.masked_fill(~mask.view(1, batch, 1, seq_len), float("-inf"))
         weights = self._drop(th.softmax(scores, dim=-1))
         mixed = th.matmul(weights, tokens).view(groups, batch * heads, width)  # sum_l p_l u_l
-        if embed is not None:
+        if embedding is not None:
+            embed, positions = embedding
             # sum_l p_l (b_e + pos_l) holds b_e sum_l p_l, which is b_e but under dropout
-            offsets = th.bmm(weights.view(groups, batch * heads, seq_len), (embed.bias + positions))
+            offsets = th.bmm(weights.view(groups, batch * heads, seq_len), embed.bias + positions)
             mixed = th.baddbmm(offsets, mixed, embed.weight)
         value_weight = self.value.weight.view(groups, d_model, heads, head_dim)
         y = th.einsum("gbhi,gihj->gbhj", mixed.view(groups, batch, heads, d_model), value_weight)
@@ -635,8 +637,9 @@ class AgentSequenceExtractor(nn.Module):
         groups, batch, seq_len, _ = windows.shape
         if self.last_query_only and len(self.blocks) == 1:
             # the one block folds the embedding in: only the last position is embedded
-            last = self.embed(windows[:, :, -1]) + self.positions[-1]
-            return self.blocks[0].forward_last(last, mask, windows, self.embed, self.positions)
+            only, positions = cast(AgentAttentionBlock, self.blocks[0]), cast(th.Tensor, self.positions)
+            last = self.embed(windows[:, :, -1]) + positions[-1]
+            return only.forward_last(last, mask, windows, (self.embed, positions))
         x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
         x = x.view(groups, batch * seq_len, -1)
         for block in self.blocks[:-1]:
