@@ -445,17 +445,14 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
         flat = super()._gather(batch_inds, env_inds)
         positions, in_episode = self.window_mask(batch_inds, env_inds)
         mask = th.as_tensor(in_episode, device=self.device)
-        # (batch, seq_len, n_agents, obs_dim), zero at masked positions
-        windows = th.as_tensor(self.observations[self._index(positions, env_inds[:, None])], device=self.device)
-        windows = windows * mask[:, :, None, None]
-        next_windows = th.cat([windows[:, 1:], flat.next_observations.transpose(0, 1)[:, None]], dim=1)
-        next_mask = th.cat([mask[:, 1:], mask.new_ones(len(batch_inds), 1)], dim=1)
-
-        def windows_tensor(x: th.Tensor) -> th.Tensor:
-            # (batch, seq_len, n_agents, obs) -> (n_agents, batch, seq_len, obs)
-            return x.permute(2, 0, 1, 3).contiguous()
-
-        return flat._replace(
-            actor_inputs=(windows_tensor(windows), mask),
-            next_actor_inputs=(windows_tensor(next_windows), next_mask),
-        )
+        # (batch, seq_len, n_agents, obs_dim) as stored
+        gathered = th.as_tensor(self.observations[self._index(positions, env_inds[:, None])], device=self.device)
+        batch, _, n_agents, obs_dim = gathered.shape
+        # agent-major (n_agents, batch, seq_len, obs_dim) and zero at masked positions, in one pass
+        windows = gathered.new_empty(n_agents, batch, self.seq_len, obs_dim)
+        th.mul(gathered.permute(2, 0, 1, 3), mask[None, :, :, None], out=windows)
+        next_windows = th.empty_like(windows)  # the window shifted by one step, the next observation last
+        next_windows[:, :, :-1] = windows[:, :, 1:]
+        next_windows[:, :, -1] = flat.next_observations
+        next_mask = th.cat([mask[:, 1:], mask.new_ones(batch, 1)], dim=1)
+        return flat._replace(actor_inputs=(windows, mask), next_actor_inputs=(next_windows, next_mask))
