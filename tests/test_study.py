@@ -75,6 +75,21 @@ def test_every_shipped_study_loads_and_tests_the_papers_findings():
     assert reduced.budget["n_timesteps"] == 300_000 and len(reduced.seeds) == 5
 
 
+def test_a_selection_of_cells_keeps_the_claims_it_decides():
+    study = load_study("fig8")
+    scaling = study.with_cells(["maddpg", "maddpg_l"])
+    assert [cell.key for cell in scaling.cells] == [
+        f"{label}/spread-{n}a" for n in (3, 6, 9) for label in ("maddpg", "maddpg_l")
+    ]
+    assert [claim.id for claim in scaling.claims] == ["f3-spread-6a", "f3-spread-9a", "f3-grows"]
+    one = study.with_cells(["maddpg_l/spread-9a", "maddpg/spread-9a", "maddpg/spread-9a"])
+    assert [cell.key for cell in one.cells] == ["maddpg/spread-9a", "maddpg_l/spread-9a"]
+    assert [claim.id for claim in one.claims] == ["f3-spread-9a"]
+    assert study.with_cells(None) is study
+    with pytest.raises(ValueError, match="no cell 'maddpg_x'.*maddpg_lstm/spread-9a"):
+        study.with_cells(["maddpg_x"])
+
+
 @pytest.mark.parametrize(
     "change,match",
     [

@@ -9,7 +9,9 @@
 
 ``STUDY`` is a shipped study (``fig4``, ..., see ``--list``) or a study file. ``--seeds``, ``-n``,
 ``--learning-starts``, ``--eval-freq`` and ``--eval-episodes`` set a reduced budget; a folder holds the results of
-one budget (default ``results/<study>-<n_timesteps>``).
+one budget (default ``results/<study>-<n_timesteps>``). ``--cells`` runs, or reports, some of the study's cells
+only (``--cells maddpg maddpg_l``: those labels on every env; ``maddpg/spread-3a``: one cell), with the claims
+they decide.
 """
 
 import argparse
@@ -35,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--learning-starts", type=int, default=None, help="override the random warm-up steps")
         sub.add_argument("--eval-freq", type=int, default=None, help="override the evaluation frequency (env steps)")
         sub.add_argument("--eval-episodes", type=int, default=None, help="override the episodes per evaluation")
+        sub.add_argument(
+            "--cells", nargs="+", default=None, help="only these cells, as LABEL (on every env) or LABEL/ENV"
+        )
         sub.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
         sub.add_argument("--max-retries", type=int, default=MAX_RETRIES, help="retries of a failed run")
         sub.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (report)")
@@ -56,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     study = load_study(args.study).with_budget(
         args.seeds, args.n_timesteps, args.learning_starts, args.eval_freq, args.eval_episodes
-    )
+    ).with_cells(args.cells)
     folder = args.folder or Path("results") / f"{study.name}-{study.n_timesteps}"
     if args.command == "run" and args.executor == "slurm":
         from sb3_marl.study.slurm import run_slurm

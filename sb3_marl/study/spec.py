@@ -93,6 +93,34 @@ class Study:
             eval_episodes=eval_episodes if eval_episodes is not None else self.eval_episodes,
         )
 
+    def with_cells(self, selection: list[str] | None = None) -> "Study":
+        """
+        The study restricted to some of its cells, with the claims that these cells decide (the others need runs
+        that the selection leaves out). Its results share the full study's folder: the cells are not part of the
+        budget.
+
+        :param selection: cells as ``label`` (on every env it has) or ``label/env``; None: every cell
+        :return: the study with those cells
+        """
+        if selection is None:
+            return self
+        chosen: list[Cell] = []
+        for selector in selection:
+            matches = [cell for cell in self.cells if selector in (cell.label, cell.key)]
+            if not matches:
+                raise ValueError(
+                    f"The study {self.name!r} has no cell {selector!r}; its cells are {[cell.key for cell in self.cells]} "
+                    "(select them as label or label/env)."
+                )
+            chosen += [cell for cell in matches if cell not in chosen]
+        keys = {cell.key for cell in chosen}
+        claims = tuple(
+            claim
+            for claim in self.claims
+            if all(f"{label}/{env}" in keys for label in (claim.x, claim.y) for env in claim.envs)
+        )
+        return replace(self, cells=tuple(cell for cell in self.cells if cell in chosen), claims=claims)
+
     def cell(self, label: str, env: str) -> Cell:
         for cell in self.cells:
             if cell.label == label and cell.env == env:
