@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import socket
 import threading
@@ -126,6 +127,12 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     assert result == {f"{cell}/spread-3a/seed_{seed}": "done" for cell in ("maddpg", "iddpg") for seed in (0, 1)}
     log = (victim.log_folder / "train.log").read_text()
     assert "--resume" in log and "Resuming" in log  # resumed from its checkpoint, not restarted
+    # its wall time is the resumed part's, so its rate counts that part's steps only
+    resumed_from = int(re.search(r"\(step (\d+)\)", log).group(1))
+    assert 0 < resumed_from < 300
+    assert json.loads(victim.marker("done").read_text()) | {"seconds": 0} == {
+        "seconds": 0, "steps": 300 - resumed_from, "resumed_from": resumed_from
+    }
     assert json.loads(victim.marker("failures").read_text())["count"] == 1
     model = MADDPG.load(victim.run_folder / "spread-3a.zip")
     assert model.num_timesteps == 300 and model._n_updates == 250

@@ -3,7 +3,8 @@
 Layout: ``<folder>/study.json`` (the budget the results are of), and per cell and seed the zoo log folder
 ``<folder>/<label>/<env>/seed_<seed>/``, whose run is ``<algo>/<env>_1/`` exactly as ``python -m sb3_marl.train``
 writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.running`` (host and pid of the process
-training it), ``.done`` (its wall time) and ``.failures`` (how many times it failed, the last error). The small
+training it), ``.done`` (the wall time and env steps of the process that finished it: a resumed run's last part,
+from ``resumed_from``) and ``.failures`` (how many times it failed, the last error). The small
 results of a run (``.done``, ``evaluations.npz``, ``monitor.csv``, the config files) are what a repository keeps;
 models and checkpoints are not needed once a run is done.
 
@@ -13,6 +14,7 @@ models and checkpoints are not needed once a run is done.
 
 import json
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -116,8 +118,12 @@ def task_state(task: Task, max_retries: int = MAX_RETRIES) -> str:
     return "failed" if failures["count"] > max_retries else "missing"
 
 
-def _has_checkpoint(task: Task) -> bool:
-    return task.run_folder.is_dir() and any(task.run_folder.glob("checkpoint_*_steps.ckpt"))
+def _checkpoint_steps(task: Task) -> int:
+    """The env steps of the run's latest training checkpoint, where a resumed run starts (0: none)."""
+    if not task.run_folder.is_dir():
+        return 0
+    names = (re.fullmatch(r"checkpoint_(\d+)_steps\.ckpt", path.name) for path in task.run_folder.iterdir())
+    return max((int(name.group(1)) for name in names if name), default=0)
 
 
 def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
@@ -135,7 +141,8 @@ def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
         failures = _read(task.marker("failures")) or {"count": 0}
         if failures["count"] > max_retries:
             return "failed"
-        resume = _has_checkpoint(task)
+        resumed_from = _checkpoint_steps(task)
+        resume = resumed_from > 0
         if not resume and task.run_folder.exists():
             shutil.rmtree(task.run_folder)  # interrupted before its first checkpoint: start it again
         start = time.time()
@@ -147,7 +154,9 @@ def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
             returncode = process.wait()
         task.marker("running").unlink(missing_ok=True)
         if returncode == 0 and (task.run_folder / f"{task.cell.env}.zip").is_file():
-            task.marker("done").write_text(json.dumps({"seconds": time.time() - start, "steps": study.n_timesteps}))
+            # the steps this process trained, in its seconds: a resumed run's rate is its last part's
+            trained = {"seconds": time.time() - start, "steps": study.n_timesteps - resumed_from}
+            task.marker("done").write_text(json.dumps({**trained, "resumed_from": resumed_from}))
             return "done"
         failures = {"count": failures["count"] + 1, "returncode": returncode, "log": str(task.log_folder / "train.log")}
         task.marker("failures").write_text(json.dumps(failures))
