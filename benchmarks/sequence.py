@@ -88,15 +88,16 @@ def update_products(model) -> list[Product]:
     extractor, seq_len = actor.extractor, policy.seq_len
     d = extractor.features_dim
     if extractor.kind == "lstm":
-        products += _passes([(n, b * seq_len, o, 4 * d)], 2, 0, 1)  # the input half of the gates
-        step = (n, b, d, 4 * d)
-        # the target actor (no gradients) runs the step-by-step loop, the first step's product by zero included
-        products += _passes([step] * seq_len, 1, 0, 0)
+        # each step's input half of the gates and, from the second step, its hidden half (the first hidden state is
+        # zero): the target actor forward only; the online actor forward and backward
+        inputs, step = [(n, b, o, 4 * d)] * seq_len, [(n, b, d, 4 * d)] * (seq_len - 1)
+        products += _passes(inputs + step, 1, 0, 0)
         if extractor.lstm.hand_backward:
-            # no product at the first step; the hidden-to-gates weights' gradient is one product over all steps
-            products += _passes([step] * (seq_len - 1), 1, 1, 0) + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
-        else:  # the first step's hidden state is a constant: no input gradient there
-            products += _passes([step], 1, 0, 1) + _passes([step] * (seq_len - 1), 1, 1, 1)
+            # the weights' gradients are one product over all steps each (the window needs no gradient)
+            weights = [(n, o, seq_len * b, 4 * d, 1)] + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
+            products += _passes(inputs, 1, 0, 0) + _passes(step, 1, 1, 0) + weights
+        else:  # autograd step by step
+            products += _passes(inputs, 1, 0, 1) + _passes(step, 1, 1, 1)
         return products + _passes(head, 2, 1, 1)
     blocks = extractor.blocks
     heads = blocks[0].n_heads

@@ -169,6 +169,9 @@ def test_lstm_backward_equals_autograd(seq_len):
         if not bf16:
             assert th.equal(fast[0], reference[0]) and th.equal(fast[1], reference[1])
         for name, grad in reference[2].items():
+            if grad is None:  # with one step, the hidden-to-gates weights reach nothing
+                assert seq_len == 1 and name == "hidden_gates" and fast[2][name] is None
+                continue
             th.testing.assert_close(fast[2][name], grad, rtol=0, atol=atol * grad.abs().max().item(), msg=name)
 
 

@@ -365,39 +365,51 @@ def _lstm_cell_backward(
     return grad_new * f
 
 
+def _compute_dtype(x: th.Tensor) -> th.dtype:
+    """The dtype autocast computes the products in (``x``'s own outside autocast)."""
+    device = x.device.type
+    return th.get_autocast_dtype(device) if th.is_autocast_enabled(device) else x.dtype
+
+
 class _LstmLayer(th.autograd.Function):
     """
-    The recurrence of :class:`AgentLSTM` over a window, with a hand-written backward: the gates' gradient of every
-    step goes into one tensor (autograd zero-fills and copies a full-size gradient for each of the five slices of
-    the gates, then stacks the steps), and the hidden-to-gates weights get their gradient from one product over all
-    steps instead of one per step. The element-wise operations are autograd's, so the values are the same up to
-    the order of the weight gradients' sums.
+    :class:`AgentLSTM` over a window, with a hand-written backward: the gates' gradient of every step goes into one
+    tensor (autograd zero-fills and copies a full-size gradient for each of the five slices of the gates, then stacks
+    the steps), and the weights get their gradients from one product over all steps each instead of one per step.
+    Each step's input half of the gates is computed at that step and the hidden half added into it in place, so no
+    window-sized gate tensor is written, nor copied at each step. The element-wise operations are autograd's, so the
+    values are the same up to the order of the weight gradients' sums.
 
-    Inputs: the input half of the gates, time-major ``(n_groups, seq_len, batch, 4 * hidden)``; the hidden-to-gates
-    weights; the masks ``(seq_len, 1, batch, 1)``. Output: the last hidden state.
+    Inputs: the window, time-major ``(n_groups, seq_len, batch, input_dim)``; the input-to-gates weights and bias; the
+    hidden-to-gates weights; the masks ``(seq_len, 1, batch, 1)``. Output: the last hidden state.
     """
 
     @staticmethod
-    def forward(ctx, gates_in: th.Tensor, hidden_gates: th.Tensor, keep: th.Tensor) -> th.Tensor:
-        groups, seq_len, batch, _ = gates_in.shape
-        weight = hidden_gates.to(gates_in.dtype)  # as autocast casts it (a no-op in fp32)
+    def forward(
+        ctx, x: th.Tensor, input_weight: th.Tensor, input_bias: th.Tensor, hidden_gates: th.Tensor, keep: th.Tensor
+    ) -> th.Tensor:
+        groups, seq_len, batch, _ = x.shape
+        # the products in autocast's dtype, cast once (a no-op in fp32)
+        dtype = _compute_dtype(x)
+        x, input_weight, input_bias, weight = (t.to(dtype) for t in (x, input_weight, input_bias, hidden_gates))
         c = keep.new_zeros(groups, batch, hidden_gates.shape[1])
         hs: list[th.Tensor] = []
         saved: list[th.Tensor] = []
         for t in range(seq_len):
-            # the first step's hidden state is zero: its gates are the input half
-            gates = gates_in[:, t] if t == 0 else th.baddbmm(gates_in[:, t], hs[-1].to(weight.dtype), weight)
+            gates = th.baddbmm(input_bias, x[:, t], input_weight)
+            if t > 0:  # the first step's hidden state is zero
+                gates.baddbmm_(hs[-1].to(dtype), weight)
             h, c_new, cell = _lstm_cell(gates, c, keep[t])
             hs.append(h)
             saved += [*cell, c]
             c = c_new
-        ctx.save_for_backward(weight, keep, *hs[:-1], *saved)
+        ctx.save_for_backward(x, input_weight, weight, keep, *hs[:-1], *saved)
         return h
 
     @staticmethod
     @once_differentiable
     def backward(ctx, grad_h: th.Tensor) -> tuple[th.Tensor | None, ...]:
-        weight, keep, *tensors = ctx.saved_tensors
+        x, input_weight, weight, keep, *tensors = ctx.saved_tensors
         seq_len = keep.shape[0]
         hs, saved = tensors[: seq_len - 1], tensors[seq_len - 1 :]
         groups, batch, hidden = grad_h.shape
@@ -408,15 +420,15 @@ class _LstmLayer(th.autograd.Function):
             grad_c = _lstm_cell_backward(grad_h, grad_c, saved[4 * t : 4 * t + 4], keep[t], grad_gates[:, t])
             if t > 0:
                 grad_h = th.bmm(grad_gates[:, t], weight_t)
-        grad_weight = None
-        if ctx.needs_input_grad[1]:
-            if seq_len == 1:
-                grad_weight = th.zeros_like(weight)
-            else:
-                h_prev = th.stack(hs, dim=1).view(groups, (seq_len - 1) * batch, hidden).to(weight.dtype)
-                later = grad_gates[:, 1:].reshape(groups, (seq_len - 1) * batch, 4 * hidden)
-                grad_weight = th.bmm(h_prev.transpose(1, 2), later)
-        return grad_gates, grad_weight, None
+        every = grad_gates.view(groups, seq_len * batch, 4 * hidden)
+        grad_x = th.bmm(every, input_weight.transpose(1, 2)).view_as(x) if ctx.needs_input_grad[0] else None
+        grad_input_weight = th.bmm(x.view(groups, seq_len * batch, -1).transpose(1, 2), every)
+        grad_weight = None  # also with one step: no hidden state reached the gates (autograd's None)
+        if ctx.needs_input_grad[3] and seq_len > 1:
+            h_prev = th.stack(hs, dim=1).view(groups, (seq_len - 1) * batch, hidden).to(weight.dtype)
+            later = grad_gates[:, 1:].reshape(groups, (seq_len - 1) * batch, 4 * hidden)
+            grad_weight = th.bmm(h_prev.transpose(1, 2), later)
+        return grad_x, grad_input_weight, every.sum(1, keepdim=True), grad_weight, None
 
 
 class AgentLSTM(nn.Module):
@@ -449,18 +461,21 @@ class AgentLSTM(nn.Module):
         """
         groups, batch, seq_len, _ = x.shape
         keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1)
+        linear = self.input_gates
         if self.hand_backward and th.is_grad_enabled():
-            # time-major: each step's gates, and their gradient, are contiguous (without gradients the step-by-step
-            # loop is faster: it keeps no step's tensors)
-            gates_in = self.input_gates(x.transpose(1, 2).reshape(groups, seq_len * batch, -1))
-            return _LstmLayer.apply(gates_in.view(groups, seq_len, batch, -1), self.hidden_gates, keep)
-        gates_in = self.input_gates(x.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1)
+            # time-major: each step's input, and the gates' gradient, are contiguous (without gradients, the loop
+            # below: it keeps no step's tensors)
+            return _LstmLayer.apply(x.transpose(1, 2).contiguous(), linear.weight, linear.bias, self.hidden_gates, keep)
+        weight = self.hidden_gates.to(_compute_dtype(x))  # cast once under autocast, as in-place products are not
         h = x.new_zeros(groups, batch, self.hidden_size)
         c = x.new_zeros(groups, batch, self.hidden_size)
-        # unbind, not gates_in[:, :, t]: each indexing's backward would allocate and zero-fill all of gates_in.
-        steps = gates_in.unbind(dim=2)
-        for t in range(seq_len):
-            h, c, _ = _lstm_cell(th.baddbmm(steps[t], h, self.hidden_gates), c, keep[t])
+        # each step's input half when it is needed: no window-sized gate tensor (unbind, not x[:, :, t]: each
+        # indexing's backward would allocate and zero-fill all of x)
+        for t, step in enumerate(x.unbind(dim=2)):
+            gates = linear(step)
+            if t > 0:  # the first step's hidden state is zero
+                gates = gates.baddbmm_(h.to(weight.dtype), weight)
+            h, c, _ = _lstm_cell(gates, c, keep[t])
         return h
 
 
