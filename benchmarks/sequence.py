@@ -135,7 +135,9 @@ def counted_flops(model) -> float:
     """
     The FLOPs of the products of one ``train(1)``, as PyTorch's FLOP counter records them (the cross-check). It does
     not count the CPU's fused attention kernel, which the target actor runs (dropout off) in the blocks that compute
-    every position: 2 products per such block fewer than :func:`update_products`.
+    every position: 2 products per such block fewer than :func:`update_products`. Nor does it count in-place
+    products (``baddbmm_``), with which the LSTM adds each step's hidden half of the gates: ``seq_len - 1`` forward
+    products per LSTM forward fewer (the target's and the online actor's; the backward's are counted).
     """
     counter = FlopCounterMode(display=False)
     with counter:
