@@ -474,7 +474,7 @@ class AgentLSTM(nn.Module):
         for t, step in enumerate(x.unbind(dim=2)):
             gates = linear(step)
             if t > 0:  # the first step's hidden state is zero
-                gates = gates.baddbmm_(h.to(weight.dtype), weight)
+                gates.baddbmm_(h.to(weight.dtype), weight)
             h, c, _ = _lstm_cell(gates, c, keep[t])
         return h
 

@@ -13,6 +13,11 @@ from sb3_marl.common.vec_env import AgentLayout
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
 
 
+def _per_sample_product(a: th.Tensor, b: th.Tensor) -> th.Tensor:
+    """``th.bmm(a, b)`` as a broadcast multiply and sum: (batch, k, m) by (batch, m, e) -> (batch, k, e)."""
+    return (a.unsqueeze(-1) * b.unsqueeze(1)).sum(dim=2)
+
+
 class MixingNetwork(nn.Module):
     """
     The mixer g_psi(s, Q_1..Q_n) of FACMAC (Peng et al., 2021), with weights produced by hypernetworks on the
@@ -63,15 +68,12 @@ class MixingNetwork(nn.Module):
         w2 = self.hyper_w2(state).view(batch, self.embed_dim, 1)
         if self.mixer == "monotonic":
             w1, w2 = w1.abs(), w2.abs()
-        qs = qs.permute(2, 0, 1)  # (batch, k, n_agents)
-        if single:
-            # One set per state: a (1 x n_agents) by (n_agents x e) product per sample, which bmm runs 2-3x slower than
-            # a broadcast multiply and sum (docs/benchmarks.md, FACMAC).
-            mixed = (qs.unsqueeze(-1) * w1.unsqueeze(1)).sum(dim=2)
-        else:  # k sets (the simulated utilities): bmm, where the broadcast's (batch, k, n_agents, e) would be large
-            mixed = th.bmm(qs, w1)
-        hidden = nn.functional.elu(mixed + self.hyper_b1(state).unsqueeze(1))  # (batch, k, e)
-        out = (hidden * w2.transpose(1, 2)).sum(dim=2) if single else th.bmm(hidden, w2).squeeze(2)
+        # One set per state: (1 x m) by (m x e) products per sample, which bmm runs 2-3x slower than a broadcast
+        # multiply and sum (docs/benchmarks.md, FACMAC); k sets (the simulated utilities) keep bmm, where the
+        # broadcast's (batch, k, m, e) tensor would be large.
+        product = _per_sample_product if single else th.bmm
+        hidden = nn.functional.elu(product(qs.permute(2, 0, 1), w1) + self.hyper_b1(state).unsqueeze(1))  # (batch, k, e)
+        out = product(hidden, w2).squeeze(2)
         q_tot = (out + self.value(state)).t()  # (k, batch)
         return q_tot[0] if single else q_tot
 
