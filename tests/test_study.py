@@ -163,6 +163,8 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     finals = [load_curve(task.run_folder).final(300) for task in tasks(study, folder) if task.cell.label == row["label"]]
     assert row["seeds"] == [0, 1] and row["final"]["mean"] == pytest.approx(np.mean(finals))
     assert f"| {row['label']} | spread-3a | 2 | {row['final']['iqm']:.1f} " in report
+    assert row["final"]["per_seed"] == pytest.approx(finals)
+    assert f"| {row['label']} | spread-3a | 0, 1 | {finals[0]:.1f}, {finals[1]:.1f} | " in report
     raw = json.loads(paths["results"].read_text())["sb3_marl"]["spread-3a"]["maddpg"]["seed_0"]
     assert [raw[f"step_{k}"]["step_count"] for k in range(3)] == [100, 200, 300] and len(raw["step_0"]["return"]) == 2
 

@@ -81,7 +81,7 @@ def cell_scores(study: Study, curves: dict[tuple[str, str], dict[int, Curve]], r
     Each cell's final and curve scores over its finished seeds: IQM and mean with 95% stratified-bootstrap intervals.
 
     :return: one ``{"label", "env", "seeds", "final": {...}, "curve": {...}}`` per cell with a finished run, in the
-        study's order
+        study's order; each score's dict also holds ``per_seed``, the score of each seed in ``seeds``'s order
     """
     rows = []
     for cell in study.cells:
@@ -90,7 +90,8 @@ def cell_scores(study: Study, curves: dict[tuple[str, str], dict[int, Curve]], r
             continue
         row: dict[str, Any] = {"label": cell.label, "env": cell.env, "seeds": sorted(runs)}
         for kind in SCORES:
-            row[kind] = interval_estimates({"x": _scores(runs, kind, study.n_timesteps)}, reps)["x"]
+            per_seed = _scores(runs, kind, study.n_timesteps)
+            row[kind] = interval_estimates({"x": per_seed}, reps)["x"] | {"per_seed": per_seed.tolist()}
         rows.append(row)
     return rows
 
@@ -122,6 +123,11 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], 
     for row in scores:
         estimates = [f"{row[kind][stat]:.1f} {_fmt(row[kind][stat + '_ci'])}" for kind in SCORES for stat in ("iqm", "mean")]
         lines.append(f"| {row['label']} | {row['env']} | {len(row['seeds'])} | {' | '.join(estimates)} |")
+    lines += ["", "Each seed's score (seeds in the order listed):", "", "| cell | env | seeds | final | curve |",
+              "|---|---|---|---|---|"]
+    for row in scores:
+        per_seed = [", ".join(f"{value:.1f}" for value in row[kind]["per_seed"]) for kind in SCORES]
+        lines.append(f"| {row['label']} | {row['env']} | {', '.join(map(str, row['seeds']))} | {' | '.join(per_seed)} |")
     lines += [
         "",
         "| claim | finding | on | score | verdict | P(X>Y) or slope [95% CI] | IQM X [CI] | IQM Y [CI] |",
