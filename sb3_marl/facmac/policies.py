@@ -73,8 +73,7 @@ class MixingNetwork(nn.Module):
         # broadcast's (batch, k, m, e) tensor would be large.
         product = _per_sample_product if single else th.bmm
         hidden = nn.functional.elu(product(qs.permute(2, 0, 1), w1) + self.hyper_b1(state).unsqueeze(1))  # (batch, k, e)
-        out = product(hidden, w2).squeeze(2)
-        q_tot = (out + self.value(state)).t()  # (k, batch)
+        q_tot = (product(hidden, w2).squeeze(2) + self.value(state)).t()  # (k, batch)
         return q_tot[0] if single else q_tot
 
 
