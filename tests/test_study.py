@@ -7,6 +7,7 @@ import signal
 import socket
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,16 @@ import yaml
 from sb3_marl import MADDPG
 from sb3_marl.study import load_study, parse_study, shipped_studies
 from sb3_marl.study.__main__ import main
-from sb3_marl.study.report import write_report
+from sb3_marl.study.report import figure, write_report
 from sb3_marl.study.runner import prepare_folder, run_local, run_task, status, tasks
-from sb3_marl.study.stats import interval_estimates, load_curve, probability_of_improvement, trend_of_improvement, verdict
+from sb3_marl.study.stats import (
+    Curve,
+    interval_estimates,
+    load_curve,
+    probability_of_improvement,
+    trend_of_improvement,
+    verdict,
+)
 
 TINY_PARAMS = {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": {"max_cycles": 25}}
 TINY_STUDY = {
@@ -82,7 +90,7 @@ def test_a_selection_of_cells_keeps_the_claims_it_decides():
     assert [cell.key for cell in scaling.cells] == [
         f"{label}/spread-{n}a" for n in (3, 6, 9) for label in ("maddpg", "maddpg_l")
     ]
-    assert [claim.id for claim in scaling.claims] == ["f3-spread-6a", "f3-spread-9a", "f3-grows"]
+    assert [claim.id for claim in scaling.claims] == ["fig8-spread-3a", "f3-spread-6a", "f3-spread-9a", "f3-grows"]
     one = study.with_cells(["maddpg_l/spread-9a", "maddpg/spread-9a", "maddpg/spread-9a"])
     assert [cell.key for cell in one.cells] == ["maddpg/spread-9a", "maddpg_l/spread-9a"]
     assert [claim.id for claim in one.claims] == ["f3-spread-9a"]
@@ -174,6 +182,16 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     with pytest.raises(ValueError, match="holds results of .* a study's folder holds one budget"):
         main(["run", str(study_file), "--folder", str(folder), "-n", "400"])
     prepare_folder(study.with_budget(seeds=[0, 1, 2]), folder)  # more seeds of the same budget: the same folder
+
+
+def test_figure_of_a_study_still_running_marks_its_empty_panels(tmp_path: Path):
+    study = load_study("fig8").with_cells(["maddpg", "maddpg_l"])
+    steps = np.arange(1, 4) * 100
+    curves = {("maddpg", "spread-3a"): {seed: Curve(steps, steps + seed, (steps + seed)[:, None]) for seed in (0, 1)}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an empty panel's legend would warn
+        figure(study, curves, tmp_path / "fig8.png")
+    assert (tmp_path / "fig8.png").stat().st_size > 0
 
 
 def _slurm_is_up() -> bool:

@@ -180,16 +180,18 @@ def figure(study: Study, curves: dict[tuple[str, str], dict[int, Curve]], path: 
     envs = list(dict.fromkeys(cell.env for cell in study.cells))
     fig = Figure(figsize=(5 * len(envs), 3.8), layout="constrained")
     for ax, env in zip(fig.subplots(1, len(envs), squeeze=False)[0], envs, strict=True):
-        for cell in study.cells:
-            if cell.env != env or len(curves.get((cell.label, env), {})) < 1:
-                continue
+        drawn = [cell for cell in study.cells if cell.env == env and curves.get((cell.label, env))]
+        for cell in drawn:
             steps, iqm, band = iqm_curves(curves[(cell.label, env)])
             (line,) = ax.plot(steps, iqm, label=f"{cell.label} ({len(curves[(cell.label, env)])} seeds)")
             ax.fill_between(steps, band[0], band[1], color=line.get_color(), alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("env steps")
         ax.set_ylabel("evaluation return (IQM, 95% CI)")
-        ax.legend(fontsize=8)
+        if drawn:
+            ax.legend(fontsize=8)
+        else:  # a study still running: say so rather than leave a blank panel
+            ax.text(0.5, 0.5, "no finished run yet", transform=ax.transAxes, ha="center", va="center")
     fig.suptitle(f"{study.name} at {study.n_timesteps:,} steps")
     fig.savefig(path, dpi=100)
 

@@ -49,6 +49,13 @@ claims:
   - spread-6a
   - spread-9a
   direction: <
+- id: fig8-spread-3a
+  finding: null
+  text: 'The paper''s remark: MADDPG-L shows no significant edge over MADDPG with 3 agents (tested as MADDPG-L > MADDPG,
+    which the remark expects inconclusive)'
+  x: maddpg_l
+  y: maddpg
+  env: spread-3a
 - id: f3-spread-6a
   finding: 3
   text: MADDPG-L beats MADDPG as agents grow
