@@ -1,0 +1,71 @@
+"""The shape of a finished study's learning curves, beyond its report's two scores: where each cell starts, how far
+it falls, where it ends, and how two cells' IQM curves compare step by step.
+
+``docs/reproduction.md`` quotes these numbers beside each verdict (e.g. "MADDPG's IQM curve falls to -12,044 at 45k
+steps"). It reads the committed evaluations only, so it runs in seconds on a fresh clone.
+
+Per env and cell (IQM over the seeds at each evaluation, as in the report's figure):
+
+- ``start``: the mean greedy evaluation before the first update (steps <= ``learning_starts``), overall and per seed;
+- ``IQM min``: the lowest point of the IQM curve and its step; ``worst eval``: each seed's lowest evaluation;
+- ``best eval after start``: the best single evaluation once updates have begun;
+- ``last half``: the mean of the IQM curve over the second half of the budget, and its slope per 100k steps.
+
+With ``--compare X Y``, per env: at how many evaluations after ``learning_starts`` X's IQM is above Y's (overall and
+in the last half), and in how many of the seed pairs X's final score is above Y's.
+
+Usage: ``python benchmarks/study_curves.py results/fig8-300000 --seeds 0 1 2 3 4 --compare maddpg_l maddpg``
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sb3_marl.study.report import finished_curves, iqm_curves
+from sb3_marl.study.spec import load_study
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path, help="a study's results, with its study.json")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="the seeds run (default: the study's)")
+    parser.add_argument("--cells", nargs="+", default=None, help="only these cells, as LABEL or LABEL/ENV")
+    parser.add_argument("--compare", nargs=2, metavar=("X", "Y"), default=None, help="two cell labels")
+    args = parser.parse_args()
+    budget = json.loads((args.folder / "study.json").read_text())
+    study = load_study(budget.pop("name")).with_budget(args.seeds, **budget).with_cells(args.cells)
+    curves = finished_curves(study, args.folder)
+    n, warmup = study.n_timesteps, study.learning_starts
+    for env in dict.fromkeys(cell.env for cell in study.cells):
+        print(f"## {env}")
+        iqm: dict[str, np.ndarray] = {}
+        for label in dict.fromkeys(cell.label for cell in study.cells if cell.env == env):
+            if (label, env) not in curves:
+                continue
+            runs = curves[(label, env)]
+            steps, iqm[label], _ = iqm_curves(runs)
+            returns = np.stack([runs[seed].returns[: len(steps)] for seed in sorted(runs)])
+            started, late = steps > warmup, steps > n / 2
+            slope = np.polyfit(steps[late], iqm[label][late], 1)[0] * 1e5
+            print(f"{label} (seeds {sorted(runs)})")
+            print(f"  start {returns[:, ~started].mean():.0f}, per seed {np.round(returns[:, ~started].mean(axis=1))}")
+            low = int(iqm[label].argmin())
+            print(f"  IQM min {iqm[label][low]:.0f} at {steps[low]}; worst eval per seed {np.round(returns.min(axis=1))}")
+            print(f"  best eval after start {returns[:, started].max():.0f}")
+            print(f"  last half: mean IQM {iqm[label][late].mean():.0f}, slope {slope:+.0f} per 100k steps")
+        if args.compare and all(label in iqm for label in args.compare):
+            x, y = args.compare
+            above = iqm[x] > iqm[y]
+            finals = {label: [curve.final(n) for curve in curves[(label, env)].values()] for label in (x, y)}
+            pairs = sum(fx > fy for fx in finals[x] for fy in finals[y])
+            print(
+                f"{x} IQM above {y}: {above[started].sum()} of {started.sum()} evaluations after start, "
+                f"{above[late].sum()} of {late.sum()} in the last half; final above in {pairs} of "
+                f"{len(finals[x]) * len(finals[y])} seed pairs"
+            )
+
+
+if __name__ == "__main__":
+    main()
