@@ -1,4 +1,4 @@
-# Paper Fig. 10: the tunnel (Table 6).
+# Paper Fig. 10: the tunnel (Table 6). Every algorithm of the paper ran here.
 # Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
 name: fig10
 description: 'Paper Fig. 10: the tunnel (Table 6).'
@@ -18,6 +18,10 @@ cells:
 - algo: maddpg_l
   env: tunnel
 - algo: maddpg_lstm
+  env: tunnel
+- algo: iddpg
+  env: tunnel
+- algo: facmac
   env: tunnel
 claims:
 - id: f2-tunnel

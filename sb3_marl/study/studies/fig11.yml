@@ -19,11 +19,15 @@ cells:
   env: simple-tunnel-3a
 - algo: maddpg_lstm
   env: simple-tunnel-3a
+- algo: iddpg
+  env: simple-tunnel-3a
 - algo: maddpg
   env: simple-tunnel-6a
 - algo: maddpg_l
   env: simple-tunnel-6a
 - algo: maddpg_lstm
+  env: simple-tunnel-6a
+- algo: iddpg
   env: simple-tunnel-6a
 claims:
 - id: f2-simple-tunnel-3a
