@@ -19,7 +19,7 @@ STUDY = ["rliable==1.2.0", "pandas<3", "submitit>=1.5,<2", *ZOO, "matplotlib"]
 setup(
     name="sb3_marl",
     packages=find_packages(exclude=("tests", "tests.*", "benchmarks", "examples")),
-    package_data={"sb3_marl": ["py.typed", "version.txt", "zoo/hyperparams/*.yml", "study/studies/*.yml"]},
+    package_data={"sb3_marl": ["py.typed", "version.txt", "zoo/hyperparams/*.yml", "zoo/hyperparams/*/*.yml", "study/studies/*.yml"]},
     install_requires=[
         # A range, never a pin: SB3 needs torch>=2.8; install the CPU wheel first to avoid a CUDA build.
         "torch>=2.8,<3",

@@ -14,6 +14,7 @@ import zipfile
 import torch as th
 from conftest import TINY, spread, team_spread
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_marl import FACMAC, MADDPG
 from sb3_marl.common.callbacks import TrainingCheckpointCallback
@@ -24,6 +25,11 @@ CONFIGS = {
     "maddpg-mlp": (MADDPG, "MlpPolicy", spread, {}),
     "maddpg-lstm": (MADDPG, "LstmPolicy", spread, {"seq_len": 3}),
     "facmac": (FACMAC, "MlpPolicy", team_spread, {}),
+    # the stabilisers on, and exploration schedules that decay over the whole run: any kill is mid-schedule
+    "maddpg-stabilised": (MADDPG, "MlpPolicy", spread, {
+        "epsilon": LinearSchedule(0.5, 0.05, 1.0), "noise_rate": LinearSchedule(0.3, 0.05, 1.0),
+        "max_grad_norm": 0.5, "action_reg_coef": 1e-3,
+    }),
 }
 
 

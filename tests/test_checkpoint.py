@@ -41,7 +41,7 @@ def assert_same_run(model, other) -> None:
 
 
 @pytest.mark.parametrize("n_copies", [1, 2])
-@pytest.mark.parametrize("config", ["maddpg-mlp", "maddpg-lstm", "facmac"])
+@pytest.mark.parametrize("config", ["maddpg-mlp", "maddpg-lstm", "facmac", "maddpg-stabilised"])
 def test_killed_run_resumes_bit_identical(tmp_path, config, n_copies):
     uninterrupted = build(config, n_copies)
     uninterrupted.learn(TOTAL, callback=TrainingCheckpointCallback(SAVE_FREQ, str(tmp_path / "uninterrupted")))

@@ -1,6 +1,7 @@
 """The base of the multi-agent off-policy algorithms: SB3's ``OffPolicyAlgorithm`` over a multi-agent VecEnv."""
 
 import warnings
+from collections.abc import Callable
 from copy import deepcopy
 from typing import Any, TypeVar
 
@@ -14,7 +15,13 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
-from stable_baselines3.common.utils import FloatSchedule, safe_mean, should_collect_more_steps, update_learning_rate
+from stable_baselines3.common.utils import (
+    FloatSchedule,
+    LinearSchedule,
+    safe_mean,
+    should_collect_more_steps,
+    update_learning_rate,
+)
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common import checkpoint
@@ -22,12 +29,41 @@ from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
 from sb3_marl.common.distributions import sample_choices
 from sb3_marl.common.env_util import make_vec_env
-from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
+from sb3_marl.common.policies import AgentActor, AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
 
 #: the settings of ``precision``: the updates' matrix products in fp32, or autocast to bfloat16
 PRECISIONS = ("fp32", "bf16")
+
+def exploration_decay(start: float, end: float, steps: int, total_timesteps: int) -> LinearSchedule:
+    """
+    A linear decay of an exploration setting over the first ``steps`` env steps of a ``learn(total_timesteps)``
+    call, then constant, as SB3's :class:`~stable_baselines3.common.utils.LinearSchedule` of the progress
+    remaining. For example the decay of epsilon and of the noise rate from 0.1 to 0.05 over the first 100,000 steps
+    in github.com/starry-sky6688/MADDPG: ``epsilon=exploration_decay(0.1, 0.05, 100_000, total)`` with the total of
+    the ``learn`` call (a resumed run keeps the schedule: SB3's progress continues the step count).
+
+    :param start: the value at the first step
+    :param end: the value from step ``steps`` on
+    :param steps: env steps of the decay
+    :param total_timesteps: the env steps of the ``learn`` call
+    :return: the schedule
+    """
+    if not 0 < steps <= total_timesteps:
+        raise ValueError(f"The decay's steps must be in (0, total_timesteps]: got {steps} of {total_timesteps}.")
+    return LinearSchedule(start, end, steps / total_timesteps)
+
+
+def _check_exploration(name: str, value: float | Schedule, what: str, valid: Callable[[float], bool]) -> None:
+    """Refuse an exploration setting out of its range; a schedule is checked at the start and the end of training."""
+    if callable(value):
+        for progress in (1.0, 0.0):
+            if not valid(float(value(progress))):
+                raise ValueError(f"{name} is {what}; its schedule gives {value(progress)} at progress remaining {progress}.")
+    elif not valid(value):
+        raise ValueError(f"{name} is {what}, got {value}.")
+
 
 SelfMultiAgentOffPolicyAlgorithm = TypeVar("SelfMultiAgentOffPolicyAlgorithm", bound="MultiAgentOffPolicyAlgorithm")
 
@@ -57,10 +93,12 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param train_freq: update the model every ``train_freq`` steps (of all env copies), or ``(n, "episode")``
     :param gradient_steps: gradient steps after each rollout (-1: as many as env steps collected)
     :param epsilon: probability that an agent takes a uniformly random action instead of its policy's (per agent
-        and step, after ``learning_starts``)
+        and step, after ``learning_starts``): a float, or a schedule of the progress remaining (1 to 0) as the
+        learning rates take (see :func:`exploration_decay`)
     :param noise_rate: standard deviation of the Gaussian noise added to the policy's actions, in units of half
-        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high]). Not
-        used for discrete actions, whose exploration samples the actors' categoricals (plus ``epsilon``)
+        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high]); a
+        float or a schedule, as ``epsilon``. Not used for discrete actions, whose exploration samples the actors'
+        categoricals (plus ``epsilon``)
     :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot); Box
         actions only
     :param replay_buffer_class: replay buffer class (a :class:`MultiAgentReplayBuffer` subclass)
@@ -86,8 +124,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     #: the multi-agent VecEnv's observations are one array (SB3 also allows dicts)
     _last_obs: np.ndarray | None
     #: aliases of the policy's networks
-    actor: AgentNetwork
-    actor_target: AgentNetwork
+    actor: AgentActor
+    actor_target: AgentActor
     critic: AgentNetwork
     critic_target: AgentNetwork
     #: the model's own random generator (exploration and replay sampling), seeded by ``seed``
@@ -106,8 +144,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         gamma: float = 0.95,
         train_freq: int | tuple[int, str] = 1,
         gradient_steps: int = 1,
-        epsilon: float = 0.1,
-        noise_rate: float = 0.1,
+        epsilon: float | Schedule = 0.1,
+        noise_rate: float | Schedule = 0.1,
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
@@ -121,14 +159,12 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         precision: str = "fp32",
         _init_setup_model: bool = True,
     ):
-        if not 0.0 <= epsilon <= 1.0:
-            raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}.")
+        _check_exploration("epsilon", epsilon, "a probability, in [0, 1]", lambda value: 0.0 <= value <= 1.0)
+        _check_exploration("noise_rate", noise_rate, "a standard deviation, >= 0", lambda value: value >= 0.0)
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise ValueError(f"batch_size is the number of transitions per update: an integer >= 1, got {batch_size!r}.")
         if isinstance(buffer_size, bool) or not isinstance(buffer_size, int) or buffer_size < 1:
             raise ValueError(f"buffer_size is the number of joint transitions kept: an integer >= 1, got {buffer_size!r}.")
-        if noise_rate < 0.0:
-            raise ValueError(f"noise_rate must be non-negative, got {noise_rate}.")
         if isinstance(env, str):
             env = make_vec_env(env)
         if replay_buffer_class is not None and not issubclass(replay_buffer_class, MultiAgentReplayBuffer):
@@ -388,6 +424,21 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         update_learning_rate(self.actor.optimizer, actor_lr)
         update_learning_rate(self.critic.optimizer, critic_lr)
 
+    def exploration_now(self, value: float | Schedule) -> float:
+        """
+        An exploration setting (``epsilon``, ``noise_rate``) at the current step: the float, or the schedule at
+        the progress remaining.
+
+        :param value: the setting
+        :return: its value now
+        """
+        return float(value(self._current_progress_remaining)) if callable(value) else value
+
+    def _record_exploration(self) -> None:
+        """Log ``train/epsilon`` and ``train/noise_rate`` (as the learning rates are logged at each update)."""
+        self.logger.record("train/epsilon", self.exploration_now(self.epsilon))
+        self.logger.record("train/noise_rate", self.exploration_now(self.noise_rate))
+
     def _autocast(self) -> th.autocast:
         """The context of the updates' forward passes: bfloat16 products with ``precision="bf16"``, else a no-op."""
         return th.autocast(self.device.type, dtype=th.bfloat16, enabled=self.precision == "bf16")
@@ -459,13 +510,15 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                 scaled = sample_choices(outputs, lay, rng)
             else:
                 scaled = outputs
-                if self.noise_rate > 0:
-                    scaled = scaled + self.noise_rate * rng.standard_normal(shape, dtype=np.float32)
+                noise_rate = self.exploration_now(self.noise_rate)
+                if noise_rate > 0:
+                    scaled = scaled + noise_rate * rng.standard_normal(shape, dtype=np.float32)
                 if action_noise is not None:
                     scaled = scaled + np.asarray(action_noise(), dtype=np.float32).reshape(shape)
                 scaled = np.clip(scaled, -1.0, 1.0)
-            if self.epsilon > 0:
-                explore = rng.random(shape[:2]) < self.epsilon
+            epsilon = self.exploration_now(self.epsilon)
+            if epsilon > 0:
+                explore = rng.random(shape[:2]) < epsilon
                 if explore.any():
                     scaled[explore] = self._uniform_actions(explore)
         if lay.discrete:

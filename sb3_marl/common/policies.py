@@ -2,7 +2,7 @@
 
 import copy
 from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -28,7 +28,21 @@ class AgentNetwork(nn.Module):
     optimizer: th.optim.Optimizer
 
 
-class MultiAgentActor(AgentNetwork):
+class AgentActor(AgentNetwork):
+    """
+    The base of the actors: the last layer's output (:meth:`pre_squash`, which subclasses define) through the
+    action head (``tanh`` of Box actions, the masked logits of discrete ones).
+    """
+
+    action_head: BoxActions | CategoricalActions
+    #: the actors' inputs -> the last layer's output, (n_agents, batch, act_width)
+    pre_squash: Callable[..., th.Tensor]
+
+    def forward(self, *actor_inputs: th.Tensor) -> th.Tensor:
+        return self.action_head(self.pre_squash(*actor_inputs))
+
+
+class MultiAgentActor(AgentActor):
     """
     The deterministic actors of all agents: ``(n_agents, batch, obs_dim) -> (n_agents, batch, act_dim)`` in
     [-1, 1]; padded action entries (agents with fewer actions than the largest) are always 0. For discrete actions
@@ -56,9 +70,14 @@ class MultiAgentActor(AgentNetwork):
         self.mlp = AgentMlp(groups.n_groups, in_dim, layout.act_width, net_arch, activation_fn)
         self.action_head = make_action_head(layout)
 
-    def forward(self, obs: th.Tensor) -> th.Tensor:
+    def pre_squash(self, obs: th.Tensor) -> th.Tensor:
+        """
+        :param obs: (n_agents, batch, obs_dim)
+        :return: the last layer's output, before the action head (the pre-``tanh`` values, or the unmasked logits),
+            (n_agents, batch, act_width)
+        """
         grouping = self.grouping
-        return self.action_head(grouping.unstack(self.mlp(grouping.stack(grouping.with_id(obs)))))
+        return grouping.unstack(self.mlp(grouping.stack(grouping.with_id(obs))))
 
 
 class MultiAgentCritic(AgentNetwork):
@@ -221,8 +240,8 @@ class MultiAgentPolicy(BasePolicy):
     :param critic_kwargs: settings of the critic that a subclass builds (e.g. FACMAC's mixer)
     """
 
-    actor: AgentNetwork
-    actor_target: AgentNetwork
+    actor: AgentActor
+    actor_target: AgentActor
     critic: AgentNetwork
     critic_target: AgentNetwork
 
@@ -305,7 +324,7 @@ class MultiAgentPolicy(BasePolicy):
         self.actor.optimizer = make_optimizer(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
         self.critic.optimizer = make_optimizer(self.critic.parameters(), lr=critic_lr(1), **self.optimizer_kwargs)
 
-    def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
+    def _make_actor(self, net_arch: list[int]) -> AgentActor:
         """The actors (sequence policies build sequence actors from ``actor_kwargs``)."""
         return MultiAgentActor(self.layout, net_arch, self.activation_fn, self.actor_groups, self.agent_id)
 
@@ -370,7 +389,7 @@ class MultiAgentPolicy(BasePolicy):
     @property
     def action_head(self) -> BoxActions | CategoricalActions:
         """The actors' output layer (it holds no parameters: the target actors' is the same)."""
-        return cast(BoxActions | CategoricalActions, self.actor.action_head)
+        return self.actor.action_head
 
     @property
     def categorical(self) -> CategoricalActions:
@@ -394,10 +413,35 @@ class MultiAgentPolicy(BasePolicy):
         :param actor_inputs: what the actors read (the samples' ``actor_inputs``)
         :return: (n_agents, batch, act_width)
         """
-        outputs = self.actor(*actor_inputs)
+        return self._train_squash(self.actor(*actor_inputs))
+
+    def train_actions_and_pre_squash(self, *actor_inputs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :meth:`train_actions`, and the actors' outputs before their action head (for
+        :meth:`pre_squash_penalty`).
+
+        :param actor_inputs: what the actors read
+        :return: the actions (n_agents, batch, act_width), and the pre-squash outputs, same shape
+        """
+        pre_squash = self.actor.pre_squash(*actor_inputs)
+        return self._train_squash(self.action_head(pre_squash)), pre_squash
+
+    def _train_squash(self, outputs: th.Tensor) -> th.Tensor:
         if not self.layout.discrete:
             return outputs
         return self.categorical.straight_through(outputs, self.gumbel_temperature)
+
+    def pre_squash_penalty(self, pre_squash: th.Tensor) -> th.Tensor:
+        """
+        Each agent's mean squared pre-squash output (the pre-``tanh`` values of Box actions, the logits of
+        discrete ones) over the batch and its real entries: the actor-output penalty of openai/maddpg
+        (``action_reg_coef``).
+
+        :param pre_squash: (n_agents, batch, act_width)
+        :return: (n_agents,)
+        """
+        mask = self.action_head.action_mask  # (n_agents, 1, act_width): 1 on real entries (choices)
+        return (pre_squash.square() * mask).sum(dim=(1, 2)) / (mask.sum(dim=(1, 2)) * pre_squash.shape[1])
 
     # --- numpy boundary ----------------------------------------------------------------------------------
     def advance_state(

@@ -14,7 +14,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from sb3_marl.common.distributions import make_action_head
-from sb3_marl.common.policies import AgentNetwork, MultiAgentPolicy
+from sb3_marl.common.policies import AgentActor, MultiAgentPolicy
 from sb3_marl.common.torch_layers import AgentGrouping, AgentGroups, AgentMlp, AgentSequenceExtractor
 from sb3_marl.common.vec_env import AgentLayout
 
@@ -22,7 +22,7 @@ from sb3_marl.common.vec_env import AgentLayout
 WindowState = tuple[np.ndarray, np.ndarray]
 
 
-class SequenceActor(AgentNetwork):
+class SequenceActor(AgentActor):
     """
     The sequence actors of all agents: ``(windows, mask) -> actions`` with windows (n_agents, batch, seq_len,
     obs_dim), mask (batch, seq_len) True on real steps, actions (n_agents, batch, act_width) in [-1, 1] (discrete
@@ -57,18 +57,19 @@ class SequenceActor(AgentNetwork):
         self.head = AgentMlp(n, self.extractor.features_dim, layout.act_width, net_arch, activation_fn)
         self.action_head = make_action_head(layout)
 
-    def forward(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
+    def pre_squash(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
         """
         :param windows: (n_agents, batch, seq_len, obs_dim)
         :param mask: (batch, seq_len), True on real steps; None: every step is real
-        :return: (n_agents, batch, act_dim)
+        :return: the head's output, before the action head (pre-``tanh`` values, or unmasked logits),
+            (n_agents, batch, act_width)
         """
         if mask is None:
             mask = th.ones(windows.shape[1], windows.shape[2], dtype=th.bool, device=windows.device)
         grouping = self.grouping
         stacked_mask = mask.repeat(grouping.size, 1) if grouping.size > 1 else mask  # a group's agents along the batch
         features = self.extractor(grouping.stack(grouping.with_id(windows)), stacked_mask)
-        return self.action_head(grouping.unstack(self.head(features)))
+        return grouping.unstack(self.head(features))
 
 
 class SequencePolicy(MultiAgentPolicy):
@@ -119,7 +120,7 @@ class SequencePolicy(MultiAgentPolicy):
     def mode_dependent(self) -> bool:
         return self.kind != "lstm" and self.actor_kwargs["dropout"] > 0
 
-    def _make_actor(self, net_arch: list[int]) -> AgentNetwork:
+    def _make_actor(self, net_arch: list[int]) -> AgentActor:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
         groups = self.actor_groups
         return SequenceActor(

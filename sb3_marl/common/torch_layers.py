@@ -5,7 +5,7 @@ import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import cast
+from typing import ClassVar, cast
 
 import torch as th
 from torch import nn
@@ -171,6 +171,28 @@ class AgentGrouping(nn.Module):
         return slots if self.view_only else slots[self.scatter_index]
 
 
+def agent_parameters(module: nn.Module) -> tuple[list[tuple[nn.Parameter, int]], list[nn.Parameter]]:
+    """
+    A network's parameters split by whether they hold one slice per agent (or critic, or sharing group).
+
+    The agent-batched layers declare, in ``group_dims``, the dimension of each parameter that indexes the agents;
+    any other parameter (FACMAC's mixer, a user's own module) belongs to no agent.
+
+    :param module: the network
+    :return: the agent-batched parameters with their agents' dimension, and the other parameters
+    """
+    batched: list[tuple[nn.Parameter, int]] = []
+    other: list[nn.Parameter] = []
+    for layer in module.modules():
+        dims: Mapping[str, int] = getattr(layer, "group_dims", {})
+        for name, param in layer.named_parameters(recurse=False):
+            if name in dims:
+                batched.append((param, dims[name]))
+            else:
+                other.append(param)
+    return batched, other
+
+
 class AgentLinear(nn.Module):
     """
     A linear layer with its own weights for each of ``n_groups`` agents (or critics).
@@ -179,6 +201,8 @@ class AgentLinear(nn.Module):
     :param in_features: input size
     :param out_features: output size
     """
+
+    group_dims: ClassVar[dict[str, int]] = {"weight": 0, "bias": 0}
 
     def __init__(self, n_groups: int, in_features: int, out_features: int):
         super().__init__()
@@ -243,6 +267,8 @@ class AgentCriticInput(nn.Module):
     :param out_features: output size
     """
 
+    group_dims: ClassVar[dict[str, int]] = {"shared_weight": 1, "own_weight": 0, "bias": 0}
+
     def __init__(self, n_groups: int, shared_dim: int, own_dim: int, out_features: int):
         super().__init__()
         fan_in = shared_dim + own_dim
@@ -291,6 +317,8 @@ class AgentLayerNorm(nn.Module):
     :param n_groups: number of agents
     :param dim: normalised size
     """
+
+    group_dims: ClassVar[dict[str, int]] = {"weight": 0, "bias": 0}
 
     def __init__(self, n_groups: int, dim: int):
         super().__init__()
@@ -441,6 +469,8 @@ class AgentLSTM(nn.Module):
     :param input_dim: input size
     :param hidden_size: LSTM hidden size
     """
+
+    group_dims: ClassVar[dict[str, int]] = {"hidden_gates": 0}
 
     def __init__(self, n_groups: int, input_dim: int, hidden_size: int):
         super().__init__()

@@ -3,6 +3,9 @@
 from collections.abc import Iterable
 
 import torch as th
+from torch import nn
+
+from sb3_marl.common.torch_layers import agent_parameters
 
 
 def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float) -> None:
@@ -20,3 +23,53 @@ def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor],
         raise ValueError(f"{len(params)} parameters but {len(target_params)} target parameters.")
     with th.no_grad():
         th._foreach_lerp_(target_params, params, tau)
+
+
+class AgentGradClipper:
+    """
+    Clips the gradients of an agent-batched network to a norm per agent, as ``th.nn.utils.clip_grad_norm_`` clips
+    one network's: each agent's slice of every agent-batched parameter (one slice per agent, per critic of an agent,
+    or per sharing group) is scaled by ``min(1, max_norm / (norm + 1e-6))``, its norm taken over all of that
+    agent's slices. The parameters outside the agent-batched layers (FACMAC's mixer) are clipped together, as one
+    more unit. Batched over the agents: a few tensor operations per parameter, none per agent.
+
+    :param network: the network whose gradients to clip (its parameters are read once, here)
+    :param max_norm: the largest norm of an agent's gradient
+    """
+
+    def __init__(self, network: nn.Module, max_norm: float):
+        if not max_norm > 0:
+            raise ValueError(f"max_norm must be positive, got {max_norm}.")
+        self.max_norm = max_norm
+        batched, self.other = agent_parameters(network)
+        sizes = {param.shape[dim] for param, dim in batched}
+        if len(sizes) > 1:
+            name = type(network).__name__
+            raise ValueError(f"{name}'s agent-batched parameters hold {sorted(sizes)} agents, not one number.")
+        # each parameter: the dimensions to reduce over, and the view of the per-agent scale that broadcasts over it
+        self.batched = [
+            (param, tuple(d for d in range(param.dim()) if d != dim), [-1 if d == dim else 1 for d in range(param.dim())])
+            for param, dim in batched
+        ]
+
+    def __call__(self) -> th.Tensor:
+        """
+        Clip the gradients in place.
+
+        :return: the norms before clipping, (n_groups,) for the agents' slices, then one for the other parameters
+            if there are any
+        """
+        norms = []
+        with th.no_grad():
+            grads = [(param.grad, reduce, view) for param, reduce, view in self.batched if param.grad is not None]
+            if grads:
+                squares = th.stack([th.linalg.vector_norm(grad, dim=reduce).square() for grad, reduce, _ in grads])
+                norm = squares.sum(dim=0).sqrt()
+                scale = (self.max_norm / (norm + 1e-6)).clamp(max=1.0)
+                for grad, _, view in grads:
+                    grad.mul_(scale.view(view))
+                norms.append(norm)
+            others = [param for param in self.other if param.grad is not None]
+            if others:
+                norms.append(th.nn.utils.clip_grad_norm_(others, self.max_norm, foreach=True).view(1))
+        return th.cat(norms) if norms else th.zeros(0)

@@ -100,8 +100,8 @@ class FACMAC(MATD3):
         gamma: float = 0.95,
         train_freq: int | tuple[int, str] = 1,
         gradient_steps: int = 1,
-        epsilon: float = 0.1,
-        noise_rate: float = 0.1,
+        epsilon: float | Schedule = 0.1,
+        noise_rate: float | Schedule = 0.1,
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
@@ -113,6 +113,8 @@ class FACMAC(MATD3):
         seed: int | None = None,
         seq_len: int | None = None,
         precision: str = "fp32",
+        max_grad_norm: float | None = None,
+        action_reg_coef: float = 0.0,
         utilities: str = "direct",
         mixer_start: int = 0,
         team_reward: str | None = None,
@@ -146,6 +148,8 @@ class FACMAC(MATD3):
             policy_delay=1,
             target_policy_noise=0.0,
             target_noise_clip=0.0,
+            max_grad_norm=max_grad_norm,
+            action_reg_coef=action_reg_coef,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -195,31 +199,35 @@ class FACMAC(MATD3):
         """Whether the mixer is trained and used now (the staged schedule's second stage, or no schedule)."""
         return self.num_timesteps >= self.mixer_start
 
-    def _q_tot(self, critic: FactoredCritic, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    def _q_tot(
+        self, critic: FactoredCritic, obs: th.Tensor, state: th.Tensor, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
         """
         :return: what the TD loss fits: Q_tot (batch,) with direct utilities, each agent's Q_tot^a (n_agents, batch)
-            with simulated ones, or in the first stage of the staged schedule the local utilities (n_agents, batch)
+            with simulated ones, or in the first stage of the staged schedule the local utilities (n_agents, batch);
+            and the utilities it mixes, (n_agents, batch), simulated (n_agents, n_agents, batch)
         """
-        if not self.mixer_in_use:
-            return critic.local(obs, state, actions)
-        if self.utilities == "simulated":
-            return critic.simulated(obs, state, actions)
-        return critic(obs, state, actions)
+        if self.utilities == "simulated" and self.mixer_in_use:
+            utilities = critic.simulated_utilities(obs, state, actions)
+        else:
+            utilities = critic.local(obs, state, actions)
+        return (critic.mixer(utilities, state) if self.mixer_in_use else utilities), utilities
 
     def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
         team_reward = data.rewards[0]  # every agent's entry holds the team reward (checked or built when stored)
         team_done = data.dones.amax(dim=0)
         with th.no_grad():
             next_actions = self._target_actions(data.next_actor_inputs)
-            next_q = self._q_tot(self.critic_target, data.next_observations, data.next_states, next_actions)
+            next_q = self._q_tot(self.critic_target, data.next_observations, data.next_states, next_actions)[0]
             target = team_reward + (1.0 - team_done) * self.gamma * next_q
-        q = self._q_tot(self.critic, data.observations, data.states, data.actions)
+        q, utilities = self._q_tot(self.critic, data.observations, data.states, data.actions)
+        self._update_values["q"], self._update_values["utilities"] = q.detach(), utilities.detach()
         # One TD loss per Q_tot (or per local utility): each gets the gradient of its own mean squared error.
         losses = (q - target).pow(2).mean(dim=-1)
         return losses.sum(), losses.numel()
 
     def _actor_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
-        actions = self.policy.train_actions(*data.actor_inputs)
+        actions, penalty = self._policy_actions(data)
         if not self.mixer_in_use:
             # Eq. 14: each actor follows its own local critic.
             q = self.critic.local(data.observations, data.states, actions)
@@ -233,7 +241,7 @@ class FACMAC(MATD3):
             # Eq. 9: all agents' actions from their current policies, judged by the mixed Q_tot.
             q = self.critic(data.observations, data.states, actions)
         means = q.mean(dim=-1)
-        return -means.sum(), means.numel()
+        return self._with_penalty(-means.sum(), penalty), means.numel()
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.logger.record("train/facmac_stage", 2 if self.mixer_in_use else 1)

@@ -137,12 +137,22 @@ class FactoredCritic(AgentNetwork):
             act_dim), the joint action that Q_tot^a judges (the actor step lets gradients through a's own entry only)
         :return: Q_tot^a, (n_agents, batch)
         """
+        return self.mixer(self.simulated_utilities(obs, state, actions), state)
+
+    def simulated_utilities(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        The utilities that :meth:`simulated` mixes: agent a's critic of every agent b's observation and action.
+
+        :param obs: (n_agents, batch, obs_dim)
+        :param state: (batch, state_dim)
+        :param actions: as :meth:`simulated`'s
+        :return: Q_a(o_b, u_b), (n_agents a, n_agents b, batch)
+        """
         n, batch = obs.shape[:2]
         if actions.dim() == 3:
             actions = actions.unsqueeze(0).expand(n, -1, -1, -1)
         pairs = th.cat([obs.unsqueeze(0).expand(n, -1, -1, -1), actions], dim=3)  # (n_a, n_b, batch, obs + act)
-        utilities = self.utilities.local_values(pairs.reshape(n, n * batch, -1)).view(n, n, batch)
-        return self.mixer(utilities, state)
+        return self.utilities.local_values(pairs.reshape(n, n * batch, -1)).view(n, n, batch)
 
 
 class FACMACPolicy(MultiAgentPolicy):

@@ -36,8 +36,8 @@ class IDDPG(MATD3):
         gamma: float = 0.95,
         train_freq: int | tuple[int, str] = 1,
         gradient_steps: int = 1,
-        epsilon: float = 0.1,
-        noise_rate: float = 0.1,
+        epsilon: float | Schedule = 0.1,
+        noise_rate: float | Schedule = 0.1,
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
@@ -49,6 +49,8 @@ class IDDPG(MATD3):
         seed: int | None = None,
         seq_len: int | None = None,
         precision: str = "fp32",
+        max_grad_norm: float | None = None,
+        action_reg_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -81,6 +83,8 @@ class IDDPG(MATD3):
             seed=seed,
             seq_len=seq_len,
             precision=precision,
+            max_grad_norm=max_grad_norm,
+            action_reg_coef=action_reg_coef,
             _init_setup_model=_init_setup_model,
         )
 

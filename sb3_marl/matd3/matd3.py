@@ -11,7 +11,7 @@ from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
 from sb3_marl.common.policies import CRITIC_INPUTS
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
-from sb3_marl.common.utils import soft_update
+from sb3_marl.common.utils import AgentGradClipper, soft_update
 from sb3_marl.matd3.policies import AttentionPolicy, LstmPolicy, MlpPolicy, TransformerPolicy
 
 SelfMATD3 = TypeVar("SelfMATD3", bound="MATD3")
@@ -42,9 +42,11 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param train_freq: update the model every ``train_freq`` steps (of all env copies), or ``(n, "episode")``
     :param gradient_steps: gradient steps after each rollout (-1: as many as env steps collected)
     :param epsilon: probability that an agent takes a uniformly random action instead of its policy's (per agent
-        and step, after ``learning_starts``)
+        and step, after ``learning_starts``): a float or a schedule of the progress remaining (see
+        :func:`~sb3_marl.common.off_policy_algorithm.exploration_decay`)
     :param noise_rate: standard deviation of the Gaussian noise added to the policy's actions, in units of half
-        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high])
+        the action range (the paper's code base: ``noise_rate * high_action`` for actions in [-high, high]): a float
+        or a schedule
     :param action_noise: an SB3 ``ActionNoise`` added on top, in the scaled action space (one value per slot)
     :param replay_buffer_class: replay buffer class (a :class:`~sb3_marl.common.buffers.MultiAgentReplayBuffer`
         subclass)
@@ -65,6 +67,16 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param seq_len: window length of sequence policies (default 5); not used by "MlpPolicy"
     :param precision: ``"fp32"`` or ``"bf16"`` (the updates' matrix products in bfloat16, see
         :class:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm`)
+    :param max_grad_norm: clip each agent's critic gradients, and each agent's actor gradients, to this norm
+        (:class:`~sb3_marl.common.utils.AgentGradClipper`: per critic of an agent, per group under parameter
+        sharing; FACMAC's mixer as one more unit); None: no clipping (the paper's setting). The reference code bases
+        clip at 0.5 (github.com/openai/maddpg, per variable; github.com/oxwhirl/facmac, per network); it bounds the
+        steps that drive a critic trained at a high learning rate (the paper's 1e-2) to diverge
+    :param action_reg_coef: the actor loss adds this coefficient times each agent's mean squared pre-squash output
+        (the pre-``tanh`` values of Box actions, the logits of discrete ones;
+        :meth:`~sb3_marl.common.policies.MultiAgentPolicy.pre_squash_penalty`); 0: none (the paper's setting).
+        github.com/openai/maddpg uses 1e-3: it keeps the actors off the flat ends of ``tanh``, where they saturate
+        (``train/action_saturation``) and their gradient vanishes
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -88,8 +100,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         gamma: float = 0.95,
         train_freq: int | tuple[int, str] = 1,
         gradient_steps: int = 1,
-        epsilon: float = 0.1,
-        noise_rate: float = 0.1,
+        epsilon: float | Schedule = 0.1,
+        noise_rate: float | Schedule = 0.1,
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[MultiAgentReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
@@ -106,6 +118,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         seed: int | None = None,
         seq_len: int | None = None,
         precision: str = "fp32",
+        max_grad_norm: float | None = None,
+        action_reg_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         if critic_input not in CRITIC_INPUTS:
@@ -118,6 +132,10 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             raise ValueError(
                 f"target_policy_noise ({target_policy_noise}) and target_noise_clip ({target_noise_clip}) must be >= 0."
             )
+        if max_grad_norm is not None and not max_grad_norm > 0:
+            raise ValueError(f"max_grad_norm is a gradient norm: positive, or None for no clipping; got {max_grad_norm}.")
+        if not action_reg_coef >= 0:
+            raise ValueError(f"action_reg_coef is a penalty's coefficient: >= 0, got {action_reg_coef}.")
         super().__init__(
             policy,
             env,
@@ -150,11 +168,25 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         self.policy_delay = policy_delay
         self.target_policy_noise = target_policy_noise
         self.target_noise_clip = target_noise_clip
+        self.max_grad_norm = max_grad_norm
+        self.action_reg_coef = action_reg_coef
         if _init_setup_model:
             self._setup_model()
 
     def _policy_arguments(self) -> dict[str, Any]:
         return {"critic_input": self.critic_input, "n_critics": self.n_critics}
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # the detached values of the last update that the diagnostics read (see _record_diagnostics)
+        self._update_values: dict[str, th.Tensor] = {}
+        self._grad_clippers: tuple[AgentGradClipper, AgentGradClipper] | None = None
+        if self.max_grad_norm is not None:
+            clip = self.max_grad_norm
+            self._grad_clippers = (AgentGradClipper(self.actor, clip), AgentGradClipper(self.critic, clip))
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_update_values", "_grad_clippers"]
 
     def _target_actions(self, next_actor_inputs: tuple[th.Tensor, ...]) -> th.Tensor:
         """
@@ -181,6 +213,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             next_q = next_q.min(dim=0).values  # (n_agents, batch): the minimum over twin critics
             target_q = data.rewards + (1.0 - data.dones) * self.gamma * next_q
         current_q = self.critic(data.observations, data.states, data.actions)  # (n_critics, n_agents, batch)
+        self._update_values["q"] = current_q.detach()
         # Sum of the critics' own losses: each one's gradient is that of its own mean squared TD error.
         return (current_q - target_q).pow(2).mean(dim=2).sum(), current_q.shape[0] * current_q.shape[1]
 
@@ -189,9 +222,61 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         :return: the actors' loss (agent a's action from its policy, the others' from the buffer, judged by a's
             first critic), and the number of per-agent losses it sums
         """
-        policy_actions = self.policy.train_actions(*data.actor_inputs)
+        policy_actions, penalty = self._policy_actions(data)
         q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
-        return -q_policy.mean(dim=1).sum(), q_policy.shape[0]
+        return self._with_penalty(-q_policy.mean(dim=1).sum(), penalty), q_policy.shape[0]
+
+    def _policy_actions(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        :return: every agent's action from its current policy, as the critics read them (the actor losses'), and
+            the actor-output penalty, summed over the agents (None when ``action_reg_coef`` is 0)
+        """
+        if self.action_reg_coef == 0:
+            actions, penalty = self.policy.train_actions(*data.actor_inputs), None
+        else:
+            actions, pre_squash = self.policy.train_actions_and_pre_squash(*data.actor_inputs)
+            penalty = self.action_reg_coef * self.policy.pre_squash_penalty(pre_squash).sum()
+            self._update_values["action_reg_loss"] = penalty.detach()
+        self._update_values["policy_actions"] = actions.detach()
+        return actions, penalty
+
+    @staticmethod
+    def _with_penalty(loss: th.Tensor, penalty: th.Tensor | None) -> th.Tensor:
+        return loss if penalty is None else loss + penalty
+
+    def _record_diagnostics(self) -> None:
+        """
+        Log the diagnostics of the last update (the actors' of the last actor update; one device sync):
+
+        - ``train/q_mean`` and ``train/q_abs_max``: the critics' values of the batch (FACMAC: Q_tot), far above what
+          the rewards allow when a critic diverges;
+        - ``train/action_saturation`` (Box actions): the share of the current policies' action entries on the batch
+          within 5% of the half-range of their bound (``|a| >= 0.95`` scaled), near 1 when the actors saturate;
+        - ``train/utility_std`` (FACMAC): the utilities' standard deviation across the batch, averaged over the
+          agents, near 0 when they no longer tell states apart (and so give the actors no gradient);
+        - with the options on, ``train/action_reg_loss`` and the mean per-agent gradient norms before clipping,
+          ``train/actor_grad_norm`` and ``train/critic_grad_norm``.
+        """
+        values, stats = self._update_values, {}
+        if "q" in values:
+            stats["q_mean"], stats["q_abs_max"] = values["q"].mean(), values["q"].abs().amax()
+        if "policy_actions" in values and not self.policy.layout.discrete:
+            mask = self.policy.action_head.action_mask  # (n_agents, 1, act_dim): the real entries
+            saturated = (values["policy_actions"].abs() >= 0.95) * mask
+            stats["action_saturation"] = saturated.sum() / (mask.sum() * saturated.shape[1])
+        if "utilities" in values:
+            stats["utility_std"] = values["utilities"].std(dim=-1).mean()
+        for name in ("action_reg_loss", "actor_grad_norm", "critic_grad_norm"):
+            if name in values:
+                stats[name] = values[name].mean()
+        if stats:
+            for name, value in zip(stats, th.stack([v.float() for v in stats.values()]).tolist(), strict=True):
+                self.logger.record(f"train/{name}", value)
+
+    def _clip_gradients(self, index: int, name: str) -> None:
+        """Clip the actor's (``index`` 0) or the critic's (1) gradients per agent, if ``max_grad_norm`` is set."""
+        if self._grad_clippers is not None:
+            self._update_values[name] = self._grad_clippers[index]()
 
     def _check_loss(self, name: str, loss: th.Tensor) -> None:
         """Stop before a non-finite loss overwrites the parameters (and so before any later checkpoint has them)."""
@@ -205,6 +290,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        self._record_exploration()
         actor_params, actor_target_params = list(self.actor.parameters()), list(self.actor_target.parameters())
         critic_params, critic_target_params = list(self.critic.parameters()), list(self.critic_target.parameters())
         actor_losses, critic_losses = [], []
@@ -217,6 +303,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             self._check_loss("critic", critic_loss)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
+            self._clip_gradients(1, "critic_grad_norm")
             self.critic.optimizer.step()
             critic_losses.append(critic_loss.detach() / n_critic_terms)
 
@@ -227,6 +314,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
                 self.actor.optimizer.zero_grad()
                 # Gradients for the actors only: the critics' weight gradients are not needed here.
                 actor_loss.backward(inputs=actor_params)
+                self._clip_gradients(0, "actor_grad_norm")
                 self.actor.optimizer.step()
                 actor_losses.append(actor_loss.detach() / n_actor_terms)
                 soft_update(critic_params, critic_target_params, self.tau)
@@ -236,6 +324,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
         if actor_losses:
             self.logger.record("train/actor_loss", th.stack(actor_losses).mean().item())
+        self._record_diagnostics()
 
     def learn(
         self: SelfMATD3,

@@ -57,6 +57,39 @@ class MultiAgentTrialEvalCallback(TrialEvalCallback, MultiAgentEvalCallback):
     """rl_zoo3's optuna ``TrialEvalCallback`` (reports and prunes trials), evaluating as :class:`MultiAgentEvalCallback`."""
 
 
+#: our hyperparameters that take schedules in the zoo's forms, beside rl_zoo3's own (``learning_rate``, ...)
+SCHEDULED = ("critic_learning_rate", "epsilon", "noise_rate")
+
+
+def hyperparameter_sets(algo: str) -> list[str]:
+    """The shipped hyperparameter sets beside the paper's that have a file for ``algo`` (``reference``, ...)."""
+    return sorted(folder.name for folder in HYPERPARAMS_DIR.iterdir() if (folder / f"{algo}.yml").is_file())
+
+
+def hyperparameter_file(algo: str, config: str | None) -> str:
+    """
+    The hyperparameter file of a run: for no ``-conf``, the paper's tables (``sb3_marl/zoo/hyperparams/<algo>.yml``);
+    for the name of a shipped set, its file (``-conf reference``: ``hyperparams/reference/<algo>.yml``); any other
+    value as rl_zoo3 reads it (a ``.yml`` or ``.py`` file, or a python module).
+
+    :param algo: the zoo's algorithm name
+    :param config: the ``-conf`` value
+    :return: what rl_zoo3 reads
+    """
+    if config is None:
+        return str(HYPERPARAMS_DIR / f"{algo}.yml")
+    if any(sep in config for sep in "./\\"):
+        return config
+    path = HYPERPARAMS_DIR / config / f"{algo}.yml"
+    if not path.is_file():
+        sets = hyperparameter_sets(algo)
+        raise ValueError(
+            f"-conf {config}: there is no hyperparameter set {config!r} for {algo}; its shipped sets are {sets or 'none'} "
+            "(without -conf: the paper's tables). Give a .yml or .py file for your own."
+        )
+    return str(path)
+
+
 class MultiAgentExperimentManager(ExperimentManager):
     """
     rl_zoo3's experiment manager for PettingZoo parallel envs: same arguments, log layout and optuna flow.
@@ -68,8 +101,10 @@ class MultiAgentExperimentManager(ExperimentManager):
       stacking and ``--vec-env subproc`` are clear errors (they would treat agents as envs, or be ignored); the
       evaluation env takes the training env's ``env_kwargs`` (also those of the hyperparameter file) unless
       ``--eval-env-kwargs`` is given;
-    - ``__init__``: the default hyperparameter file is ``sb3_marl/zoo/hyperparams/<algo>.yml``;
-    - ``_preprocess_schedules``: ``critic_learning_rate`` accepts the same forms as ``learning_rate``;
+    - ``__init__``: the default hyperparameter file is ``sb3_marl/zoo/hyperparams/<algo>.yml``, and ``-conf`` also
+      takes the name of a shipped set (:func:`hyperparameter_file`);
+    - ``_preprocess_schedules``: ``critic_learning_rate``, ``epsilon`` and ``noise_rate`` accept the same forms as
+      ``learning_rate`` (``lin_0.1``: a linear decay from 0.1 to 0);
     - ``is_atari`` ... ``is_panda_gym``: our env ids are not gymnasium envs, none of rl_zoo3's env-family special
       cases apply (they would look the id up in gymnasium's registry and import env packages);
     - ``_create_sampler``: with a shared ``--storage`` each worker seeds its optuna sampler independently (the same
@@ -92,8 +127,7 @@ class MultiAgentExperimentManager(ExperimentManager):
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
-        if kwargs.get("config") is None:
-            self.config = str(HYPERPARAMS_DIR / f"{self.algo}.yml")
+        self.config = hyperparameter_file(self.algo, kwargs.get("config"))
         self._checkpoint: str | None = None
         self._resumed: dict[str, Any] = {}
         if self.resume is not None:
@@ -170,9 +204,12 @@ class MultiAgentExperimentManager(ExperimentManager):
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
         hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
-        if "critic_learning_rate" in hyperparams:
-            critic = ExperimentManager._preprocess_schedules({"learning_rate": hyperparams["critic_learning_rate"]})
-            hyperparams["critic_learning_rate"] = critic["learning_rate"]
+        for name in SCHEDULED:
+            # rl_zoo3's conversion of a learning rate ("lin_<start>", or a number to a constant schedule); the
+            # exploration settings keep their floats
+            if name in hyperparams and (name == "critic_learning_rate" or isinstance(hyperparams[name], str)):
+                converted = ExperimentManager._preprocess_schedules({"learning_rate": hyperparams[name]})
+                hyperparams[name] = converted["learning_rate"]
         return hyperparams
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
