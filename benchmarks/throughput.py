@@ -10,12 +10,13 @@ batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N
   and the soft updates;
 - a profile of one env step: env, action selection, buffer add, buffer sample.
 
-With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode, and with ``--precision fp32
-bf16`` with each ``precision`` (all combinations alternate within a repeat, so drift hits them alike); the update time
-of each is also given as a ratio to the first combination's (``vs first``).
+With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode, with ``--precision fp32
+bf16`` with each ``precision``, and with ``--stabilisers off clip reg both`` with the stabilisers off, with
+``max_grad_norm=0.5``, with ``action_reg_coef=1e-3`` and with both (all combinations alternate within a repeat, so
+drift hits them alike); the update time of each is also given as a ratio to the first combination's (``vs first``).
 
 Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000] [--share none all]
-[--precision fp32 bf16]``
+[--precision fp32 bf16] [--stabilisers off clip reg both]``
 """
 
 import argparse
@@ -35,6 +36,13 @@ from sb3_marl.envs import make_vec_env
 
 BATCH = 256
 HIDDEN = 64
+#: the settings of ``--stabilisers``: the algorithm's arguments
+STABILISERS = {
+    "off": {},
+    "clip": {"max_grad_norm": 0.5},
+    "reg": {"action_reg_coef": 1e-3},
+    "both": {"max_grad_norm": 0.5, "action_reg_coef": 1e-3},
+}
 
 
 def make_env(n_agents: int, local_ratio: float):
@@ -239,6 +247,8 @@ def main() -> None:
         "--share", nargs="+", default=["none"], choices=["none", "actors", "critics", "all"], help="share_parameters modes"
     )
     parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
+    parser.add_argument("--stabilisers", nargs="+", default=["off"], choices=list(STABILISERS), help="stabiliser settings")
+    parser.add_argument("--no-learn", action="store_true", help="time the update only (no steps/s, floor or profile)")
     args = parser.parse_args()
     th.set_num_threads(1)
     if args.guard_cost:
@@ -262,24 +272,39 @@ def main() -> None:
         f"{'algo':13s} {'N':>2s} {'share':7s} {'params':>7s} {'steps/s':>8s} {'update ms':>9s} {'floor ms':>8s} "
         f"{'ratio':>5s} {'prec':4s} {'vs first':>8s}  profile ms/step"
     )
-    combinations = [(mode, precision) for mode in args.share for precision in args.precision]
+    combinations = [
+        (mode, precision, stabiliser) for mode in args.share for precision in args.precision for stabiliser in args.stabilisers
+    ]
     for n_agents in args.agents:
         obs_dim = 6 * n_agents
         for name in args.algos:
-            runs: dict[tuple[str, str], dict[str, list]] = {combination: defaultdict(list) for combination in combinations}
+            runs: dict[tuple[str, str, str], dict[str, list]] = {key: defaultdict(list) for key in combinations}
             for _ in range(args.repeats):
-                for mode, precision in combinations:
+                for mode, precision, stabilisers in combinations:
                     algo, kwargs = algos[name]
-                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, precision=precision, **kwargs)
-                    run = runs[(mode, precision)]
+                    options = {**STABILISERS[stabilisers], **kwargs}
+                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, precision=precision, **options)
+                    run = runs[(mode, precision, stabilisers)]
                     run["params"].append(sum(model.policy.n_parameters().values()))
+                    if args.no_learn:
+                        run["update_ms"].append(time_update(model, args.updates))
+                        continue
                     run["steps_per_s"].append(time_learn(model, args.steps))
                     # Floor and library update alternate within one repeat, so drift hits both alike.
                     run["floor_ms"].append(time_floor(n_agents, obs_dim, args.updates))
                     run["update_ms"].append(time_update(model, args.updates))
                     run["profiles"].append(profile_step(model, 200))
             first = runs[combinations[0]]["update_ms"]
-            for (mode, precision), run in runs.items():
+            for (mode, precision, stabilisers), run in runs.items():
+                vs_first = statistics.median(u / f for u, f in zip(run["update_ms"], first, strict=True))
+                if args.no_learn:
+                    row = {"algo": name, "n_agents": n_agents, "share_parameters": mode, "precision": precision,
+                           "stabilisers": stabilisers, "update_ms": statistics.median(run["update_ms"]),
+                           "vs_first_mode": vs_first, "runs": {"update_ms": run["update_ms"]}, "torch": th.__version__,
+                           "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+                    record(args.out, row, f"{name:13s} {n_agents:2d} {mode:7s} {precision:4s} {stabilisers:5s} "
+                           f"update {row['update_ms']:7.3f} ms  vs first {vs_first:5.3f}")
+                    continue
                 updates, floors, profiles = run["update_ms"], run["floor_ms"], run["profiles"]
                 row = {
                     "algo": name,
@@ -291,7 +316,8 @@ def main() -> None:
                     "update_ms": statistics.median(updates),
                     "floor_ms": statistics.median(floors),
                     "ratio": statistics.median(u / f for u, f in zip(updates, floors, strict=True)),
-                    "vs_first_mode": statistics.median(u / f for u, f in zip(updates, first, strict=True)),
+                    "stabilisers": stabilisers,
+                    "vs_first_mode": vs_first,
                     "profile_ms": {k: statistics.median(p[k] for p in profiles) for k in profiles[0]},
                     "runs": {key: run[key] for key in ("steps_per_s", "update_ms", "floor_ms")},
                     "torch": th.__version__,
@@ -303,7 +329,7 @@ def main() -> None:
                     row,
                     f"{name:13s} {n_agents:2d} {mode:7s} {row['parameters']:7d} {row['steps_per_s']:8.1f} "
                     f"{row['update_ms']:9.2f} {row['floor_ms']:8.2f} {row['ratio']:5.2f} {precision:4s} "
-                    f"{row['vs_first_mode']:8.2f}  {prof}",
+                    f"{row['vs_first_mode']:8.2f} {stabilisers:5s} {prof}",
                 )
 
 

@@ -31,7 +31,8 @@ class AgentGradClipper:
     one network's: each agent's slice of every agent-batched parameter (one slice per agent, per critic of an agent,
     or per sharing group) is scaled by ``min(1, max_norm / (norm + 1e-6))``, its norm taken over all of that
     agent's slices. The parameters outside the agent-batched layers (FACMAC's mixer) are clipped together, as one
-    more unit. Batched over the agents: a few tensor operations per parameter, none per agent.
+    more unit. Batched over the agents: the slices are gathered into one (agents, entries) tensor for the norms and
+    scaled in one ``foreach`` call, no operation per agent.
 
     :param network: the network whose gradients to clip (its parameters are read once, here)
     :param max_norm: the largest norm of an agent's gradient
@@ -46,11 +47,10 @@ class AgentGradClipper:
         if len(sizes) > 1:
             name = type(network).__name__
             raise ValueError(f"{name}'s agent-batched parameters hold {sorted(sizes)} agents, not one number.")
-        # each parameter: the dimensions to reduce over, and the view of the per-agent scale that broadcasts over it
-        self.batched = [
-            (param, tuple(d for d in range(param.dim()) if d != dim), [-1 if d == dim else 1 for d in range(param.dim())])
-            for param, dim in batched
-        ]
+        self.n_groups = sizes.pop() if sizes else 0
+        self.batched = batched
+        # the shape that broadcasts the per-agent scale over each parameter
+        self.views = [tuple(-1 if d == dim else 1 for d in range(param.dim())) for param, dim in batched]
 
     def __call__(self) -> th.Tensor:
         """
@@ -61,13 +61,18 @@ class AgentGradClipper:
         """
         norms = []
         with th.no_grad():
-            grads = [(param.grad, reduce, view) for param, reduce, view in self.batched if param.grad is not None]
-            if grads:
-                squares = th.stack([th.linalg.vector_norm(grad, dim=reduce).square() for grad, reduce, _ in grads])
-                norm = squares.sum(dim=0).sqrt()
+            present = [
+                (param.grad, dim, view)
+                for (param, dim), view in zip(self.batched, self.views, strict=True)
+                if param.grad is not None
+            ]
+            if present:
+                # (n_groups, entries): each agent's slices side by side (a copy only where agents are not dim 0)
+                rows = [grad.movedim(dim, 0).reshape(self.n_groups, -1) for grad, dim, _ in present]
+                norm = th.linalg.vector_norm(th.cat(rows, dim=1), dim=1)
                 scale = (self.max_norm / (norm + 1e-6)).clamp(max=1.0)
-                for grad, _, view in grads:
-                    grad.mul_(scale.view(view))
+                scales = {view: scale.view(view) for view in set(self.views)}
+                th._foreach_mul_([grad for grad, _, _ in present], [scales[view] for _, _, view in present])
                 norms.append(norm)
             others = [param for param in self.other if param.grad is not None]
             if others:
