@@ -151,14 +151,18 @@ def run(args: argparse.Namespace) -> None:
 
 def table(args: argparse.Namespace) -> None:
     results = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.strip()]
-    print("| case | seed | untrained | return 20k / 30k / 40k | saturation 20k / 30k / 40k | utility std 20k / 30k / 40k |")
+    columns = ["case", "seed", "untrained", "return 20k / 30k / 40k", "saturation 20k / 30k / 40k"]
+    columns.append("utility std (mean abs dQ/du) 20k / 30k / 40k")
+    print("| " + " | ".join(columns) + " |")
     print("|---|---|---|---|---|---|")
     for result in sorted(results, key=lambda r: (list(CASES).index(r["case"]), r["seed"])):
         checks = {check["step"]: check for check in result["checks"]}
         returns = " / ".join(f"{checks[step]['return']:,.0f}" for step in CHECKS)
         saturation = " / ".join(f"{checks[step]['saturation']:.0%}" for step in CHECKS)
         facmac = "utility_std" in checks[CHECKS[0]]
-        spread = " / ".join(f"{checks[step]['utility_std']:.3g}" for step in CHECKS) if facmac else ""
+        spread = ""
+        if facmac:
+            spread = " / ".join(f"{checks[s]['utility_std']:.2g} ({checks[s]['utility_grad']:.2g})" for s in CHECKS)
         print(f"| {result['case']} | {result['seed']} | {checks[0]['return']:,.0f} | {returns} | {saturation} | {spread} |")
 
 

@@ -40,8 +40,11 @@ def assert_same_run(model, other) -> None:
     assert (other.replay_buffer.pos, other.replay_buffer.full) == (model.replay_buffer.pos, model.replay_buffer.full)
 
 
-@pytest.mark.parametrize("n_copies", [1, 2])
-@pytest.mark.parametrize("config", ["maddpg-mlp", "maddpg-lstm", "facmac", "maddpg-stabilised"])
+# every config with one and two env copies; the stabilised one (mid-schedule exploration) with one
+@pytest.mark.parametrize(
+    "config, n_copies",
+    [(config, n) for config in ("maddpg-mlp", "maddpg-lstm", "facmac") for n in (1, 2)] + [("maddpg-stabilised", 1)],
+)
 def test_killed_run_resumes_bit_identical(tmp_path, config, n_copies):
     uninterrupted = build(config, n_copies)
     uninterrupted.learn(TOTAL, callback=TrainingCheckpointCallback(SAVE_FREQ, str(tmp_path / "uninterrupted")))

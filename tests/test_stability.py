@@ -113,12 +113,16 @@ def test_penalty_gradient_matches_the_explicit_formula(discrete):
         th.testing.assert_close(mine, reference, rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("algo", [MATD3, FACMAC])
-def test_penalty_enters_the_actor_loss(algo):
-    env = team_spread(3)
-    model = algo("MlpPolicy", env, action_reg_coef=1e-3, **TINY)
+@pytest.mark.parametrize(
+    "algo, policy", [(MATD3, "MlpPolicy"), (FACMAC, "LstmPolicy"), (MADDPG_L, "AttentionPolicy"), (IDDPG, "TransformerPolicy")]
+)
+def test_penalty_enters_the_actor_loss(algo, policy):
+    """Every actor kind gives its pre-squash output; the actor loss is the plain loss plus the penalty."""
+    kwargs = {} if policy == "MlpPolicy" else {"seq_len": 3}
+    model = algo(policy, team_spread(3), action_reg_coef=1e-3, **TINY, **kwargs)
     model.learn(60)
     data = model.replay_buffer.sample(16)
+    model.policy.set_training_mode(False)  # no dropout: both losses see the same actions
     loss, _ = model._actor_loss(data)
     penalty = model._update_values["action_reg_loss"]
     model.action_reg_coef = 0.0

@@ -431,17 +431,20 @@ class MultiAgentPolicy(BasePolicy):
             return outputs
         return self.categorical.straight_through(outputs, self.gumbel_temperature)
 
-    def pre_squash_penalty(self, pre_squash: th.Tensor) -> th.Tensor:
+    def pre_squash_penalty(self, pre_squash: th.Tensor, coef: float = 1.0) -> th.Tensor:
         """
-        Each agent's mean squared pre-squash output (the pre-``tanh`` values of Box actions, the logits of
-        discrete ones) over the batch and its real entries: the actor-output penalty of openai/maddpg
-        (``action_reg_coef``).
+        The actor-output penalty of openai/maddpg (``action_reg_coef``): ``coef`` times each agent's mean squared
+        pre-squash output (the pre-``tanh`` values of Box actions, the logits of discrete ones) over the batch and
+        its real entries, summed over the agents (so each agent's gradient is its own mean's).
 
         :param pre_squash: (n_agents, batch, act_width)
-        :return: (n_agents,)
+        :param coef: the coefficient
+        :return: the penalty, a scalar
         """
         mask = self.action_head.action_mask  # (n_agents, 1, act_width): 1 on real entries (choices)
-        return (pre_squash.square() * mask).sum(dim=(1, 2)) / (mask.sum(dim=(1, 2)) * pre_squash.shape[1])
+        # each real entry's weight in its agent's mean over the batch: one product and one sum for all agents
+        weight = mask / mask.sum(dim=(1, 2), keepdim=True)
+        return (pre_squash.square() * weight).sum() * (coef / pre_squash.shape[1])
 
     # --- numpy boundary ----------------------------------------------------------------------------------
     def advance_state(

@@ -68,6 +68,12 @@ class FACMAC(MATD3):
       the policy gradient is the centralised one (eq. 15). ``train/facmac_stage`` logs 1 or 2. The paper switches at
       1,000,000 steps of 2,000,000; 0 (the default) is FACMAC from the start.
 
+    The reference code base's setup (github.com/oxwhirl/facmac, particle envs) is ``max_grad_norm=0.5,
+    action_reg_coef=1e-3, tau=0.001, gamma=0.85, policy_kwargs=dict(mixer="monotonic", mixing_embed_dim=64,
+    hypernet_dim=64, optimizer_kwargs=dict(eps=0.01))``, the zoo's ``-conf reference``; at the paper's critic
+    learning rate its utilities stay alive where the paper's settings leave them dead (``train/utility_std``;
+    docs/benchmarks.md, "Stability").
+
     The parameters are :class:`~sb3_marl.MATD3`'s, less the ones FACMAC fixes (the utilities read
     ``critic_input="local"``, one per agent, ``policy_delay=1``, no target policy smoothing), plus:
 

@@ -70,13 +70,15 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param max_grad_norm: clip each agent's critic gradients, and each agent's actor gradients, to this norm
         (:class:`~sb3_marl.common.utils.AgentGradClipper`: per critic of an agent, per group under parameter
         sharing; FACMAC's mixer as one more unit); None: no clipping (the paper's setting). The reference code bases
-        clip at 0.5 (github.com/openai/maddpg, per variable; github.com/oxwhirl/facmac, per network); it bounds the
-        steps that drive a critic trained at a high learning rate (the paper's 1e-2) to diverge
+        clip at 0.5 (github.com/openai/maddpg, per variable; github.com/oxwhirl/facmac, per network). It bounds the
+        steps of a critic trained at a high learning rate (the paper's 1e-2); on spread-6a at the paper's settings
+        it avoids MADDPG's early collapse but not the actions' saturation (docs/benchmarks.md, "Stability")
     :param action_reg_coef: the actor loss adds this coefficient times each agent's mean squared pre-squash output
         (the pre-``tanh`` values of Box actions, the logits of discrete ones;
         :meth:`~sb3_marl.common.policies.MultiAgentPolicy.pre_squash_penalty`); 0: none (the paper's setting).
-        github.com/openai/maddpg uses 1e-3: it keeps the actors off the flat ends of ``tanh``, where they saturate
-        (``train/action_saturation``) and their gradient vanishes
+        github.com/openai/maddpg uses 1e-3. It keeps the actors off the flat ends of ``tanh``, where they saturate
+        (``train/action_saturation``) and their gradient vanishes; on spread-6a at the paper's settings 1e-3 cuts
+        the saturation from about 90% to 67% (docs/benchmarks.md, "Stability")
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -235,7 +237,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             actions, penalty = self.policy.train_actions(*data.actor_inputs), None
         else:
             actions, pre_squash = self.policy.train_actions_and_pre_squash(*data.actor_inputs)
-            penalty = self.action_reg_coef * self.policy.pre_squash_penalty(pre_squash).sum()
+            penalty = self.policy.pre_squash_penalty(pre_squash, self.action_reg_coef)
             self._update_values["action_reg_loss"] = penalty.detach()
         self._update_values["policy_actions"] = actions.detach()
         return actions, penalty
