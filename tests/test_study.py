@@ -229,3 +229,18 @@ def test_tiny_study_on_slurm_with_a_requeued_job(tmp_path: Path):
     assert main(["run", str(study_file), "--folder", str(folder), "--executor", "slurm"]) == 0  # nothing left
     paths = write_report(study, folder, reps=200)
     assert all(path.is_file() for path in paths.values())
+
+
+def test_a_cell_with_a_hyperparameter_set_trains_from_it(tmp_path):
+    """``conf: reference`` runs the cell from the zoo's reference set, under the study's budget and overrides."""
+    data = {**TINY_STUDY, "seeds": [0], "cells": [
+        {"algo": "maddpg", "env": "spread-3a", "conf": "reference", "label": "maddpg_ref", "params": TINY_PARAMS}
+    ], "claims": []}
+    study = parse_study(data)
+    (task,) = tasks(study, tmp_path)
+    assert task.cell.conf == "reference"
+    assert run_task(study, task) == "done"
+    config = yaml.load((task.run_folder / "spread-3a" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    values = dict(config)
+    assert (values["max_grad_norm"], values["action_reg_coef"], values["train_freq"]) == (0.5, 1e-3, 100)
+    assert (values["batch_size"], values["learning_starts"]) == (32, 50)  # the study's and the cell's overrides

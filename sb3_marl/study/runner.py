@@ -81,6 +81,8 @@ def command(study: Study, task: Task, resume: bool) -> list[str]:
     argv = [sys.executable, "-m", "sb3_marl.train", "--algo", cell.algo, "--env", cell.env, "--seed", str(task.seed)]
     argv += ["-n", str(study.n_timesteps), "-f", str(task.log_folder), "--num-threads", "1"]
     argv += ["--eval-freq", str(study.eval_freq), "--eval-episodes", str(study.eval_episodes)]
+    if cell.conf is not None:
+        argv += ["-conf", cell.conf]
     if study.checkpoint_freq is not None:
         argv += ["--checkpoint-freq", str(study.checkpoint_freq)]
     if resume:

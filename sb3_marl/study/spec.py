@@ -11,12 +11,14 @@ A study file (YAML)::
     cells:                                  # one rl-zoo run per cell and seed
       - {algo: maddpg, env: predator-prey}
       - {algo: maddpg_lstm, env: predator-prey, params: {seq_len: 5}, label: lstm5}
+      - {algo: facmac, env: predator-prey, conf: reference, label: facmac_ref}
     claims:
       - {id: f1-maddpg, finding: 1, text: "...", x: maddpg, y: iddpg, env: predator-prey}
       - {id: f3, finding: 3, text: "...", type: trend, x: maddpg_l, y: maddpg, envs: [spread-3a, spread-6a, spread-9a]}
 
 A cell's ``label`` (default: its algorithm name) names it in claims and reports; ``params`` are ``-params``
-overrides of the algorithm's hyperparameter file. A ``compare`` claim (the default type) says that ``x`` scores
+overrides of the algorithm's hyperparameter file, and ``conf`` the zoo's ``-conf``: a shipped hyperparameter set
+(``reference``) or a file, instead of the paper's tables. A ``compare`` claim (the default type) says that ``x`` scores
 higher than ``y`` on ``env`` (``direction: "<"`` for lower); a ``trend`` claim says that ``x``'s advantage over ``y``
 grows along ``envs``.
 """
@@ -39,6 +41,8 @@ class Cell:
     algo: str
     env: str
     params: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    #: the zoo's ``-conf``: a shipped hyperparameter set or a file (None: the paper's tables)
+    conf: str | None = None
 
     @property
     def key(self) -> str:
@@ -161,7 +165,9 @@ def parse_study(data: dict[str, Any], source: str = "the study") -> Study:
     cells = []
     for i, entry in enumerate(_require(data, "cells", source)):
         algo, env = _require(entry, "algo", f"{source}, cell {i}"), _require(entry, "env", f"{source}, cell {i}")
-        cells.append(Cell(str(entry.get("label", algo)), str(algo), str(env), dict(entry.get("params") or {})))
+        conf = entry.get("conf")
+        params = dict(entry.get("params") or {})
+        cells.append(Cell(str(entry.get("label", algo)), str(algo), str(env), params, None if conf is None else str(conf)))
     keys = [cell.key for cell in cells]
     if len(set(keys)) != len(keys):
         raise ValueError(f"{source}: two cells share a label on one env: {sorted({k for k in keys if keys.count(k) > 1})}.")
