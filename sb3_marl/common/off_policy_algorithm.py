@@ -36,6 +36,7 @@ from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent
 #: the settings of ``precision``: the updates' matrix products in fp32, or autocast to bfloat16
 PRECISIONS = ("fp32", "bf16")
 
+
 def exploration_decay(start: float, end: float, steps: int, total_timesteps: int) -> LinearSchedule:
     """
     A linear decay of an exploration setting over the first ``steps`` env steps of a ``learn(total_timesteps)``
@@ -59,8 +60,9 @@ def _check_exploration(name: str, value: float | Schedule, what: str, valid: Cal
     """Refuse an exploration setting out of its range; a schedule is checked at the start and the end of training."""
     if callable(value):
         for progress in (1.0, 0.0):
-            if not valid(float(value(progress))):
-                raise ValueError(f"{name} is {what}; its schedule gives {value(progress)} at progress remaining {progress}.")
+            at = float(value(progress))
+            if not valid(at):
+                raise ValueError(f"{name} is {what}; its schedule gives {at} at progress remaining {progress}.")
     elif not valid(value):
         raise ValueError(f"{name} is {what}, got {value}.")
 

@@ -182,10 +182,9 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         super()._setup_model()
         # the detached values of the last update that the diagnostics read (see _record_diagnostics)
         self._update_values: dict[str, th.Tensor] = {}
-        self._grad_clippers: tuple[AgentGradClipper, AgentGradClipper] | None = None
-        if self.max_grad_norm is not None:
-            clip = self.max_grad_norm
-            self._grad_clippers = (AgentGradClipper(self.actor, clip), AgentGradClipper(self.critic, clip))
+        clip = self.max_grad_norm
+        networks = {"actor": self.actor, "critic": self.critic}
+        self._grad_clippers = {} if clip is None else {name: AgentGradClipper(net, clip) for name, net in networks.items()}
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_update_values", "_grad_clippers"]
@@ -275,10 +274,10 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             for name, value in zip(stats, th.stack([v.float() for v in stats.values()]).tolist(), strict=True):
                 self.logger.record(f"train/{name}", value)
 
-    def _clip_gradients(self, index: int, name: str) -> None:
-        """Clip the actor's (``index`` 0) or the critic's (1) gradients per agent, if ``max_grad_norm`` is set."""
-        if self._grad_clippers is not None:
-            self._update_values[name] = self._grad_clippers[index]()
+    def _clip_gradients(self, network: str) -> None:
+        """Clip the ``"actor"``'s or the ``"critic"``'s gradients per agent, if ``max_grad_norm`` is set."""
+        if network in self._grad_clippers:
+            self._update_values[f"{network}_grad_norm"] = self._grad_clippers[network]()
 
     def _check_loss(self, name: str, loss: th.Tensor) -> None:
         """Stop before a non-finite loss overwrites the parameters (and so before any later checkpoint has them)."""
@@ -305,7 +304,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             self._check_loss("critic", critic_loss)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
-            self._clip_gradients(1, "critic_grad_norm")
+            self._clip_gradients("critic")
             self.critic.optimizer.step()
             critic_losses.append(critic_loss.detach() / n_critic_terms)
 
@@ -316,7 +315,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
                 self.actor.optimizer.zero_grad()
                 # Gradients for the actors only: the critics' weight gradients are not needed here.
                 actor_loss.backward(inputs=actor_params)
-                self._clip_gradients(0, "actor_grad_norm")
+                self._clip_gradients("actor")
                 self.actor.optimizer.step()
                 actor_losses.append(actor_loss.detach() / n_actor_terms)
                 soft_update(critic_params, critic_target_params, self.tau)
