@@ -73,15 +73,26 @@ def test_verdicts_on_synthetic_scores():
 
 
 def test_every_shipped_study_loads_and_tests_the_papers_findings():
-    assert shipped_studies() == ["fig10", "fig11", "fig12", "fig13", "fig4", "fig5", "fig6", "fig8"]
+    papers = ["fig10", "fig11", "fig12", "fig13", "fig4", "fig5", "fig6", "fig8"]
+    assert [name for name in shipped_studies() if name in papers] == papers
     findings = set()
-    for name in shipped_studies():
+    for name in papers:
         study = load_study(name)
         assert study.n_timesteps == 2_000_000 and study.learning_starts == 100_000 and study.eval_freq == 1000
         findings |= {claim.finding for claim in study.claims}
     assert {1, 2, 3, 4, 5, 6} <= findings  # SPEC's six findings
     reduced = load_study("fig4").with_budget(seeds=[0, 1, 2, 3, 4], n_timesteps=300_000, learning_starts=15_000)
     assert reduced.budget["n_timesteps"] == 300_000 and len(reduced.seeds) == 5
+
+
+def test_this_projects_studies_say_they_are_not_the_papers():
+    # the pilot and the studies at this project's settings run Figs. 4 and 8's reduced protocol, never the paper's
+    ours = [name for name in shipped_studies() if "-" in name]
+    assert "fig8-pilot" in ours
+    for name in ours:
+        study = load_study(name)
+        assert "This project's" in study.description
+        assert study.learning_starts == 15_000 and study.eval_freq == 5000 and study.eval_episodes == 20
 
 
 def test_a_selection_of_cells_keeps_the_claims_it_decides():
