@@ -80,7 +80,7 @@ def test_every_shipped_study_loads_and_tests_the_papers_findings():
         study = load_study(name)
         assert study.n_timesteps == 2_000_000 and study.learning_starts == 100_000 and study.eval_freq == 1000
         findings |= {claim.finding for claim in study.claims}
-    assert {1, 2, 3, 4, 5, 6} <= findings  # SPEC's six findings
+    assert {1, 2, 3, 4, 5, 6} <= findings  # the paper's six findings
     reduced = load_study("fig4").with_budget(seeds=[0, 1, 2, 3, 4], n_timesteps=300_000, learning_starts=15_000)
     assert reduced.budget["n_timesteps"] == 300_000 and len(reduced.seeds) == 5
 
@@ -117,6 +117,7 @@ def test_a_selection_of_cells_keeps_the_claims_it_decides():
         ({"claims": [{"id": "x", "x": "maddpg", "y": "matd3", "env": "spread-3a"}]}, "no cell 'matd3' on 'spread-3a'"),
         ({"claims": [{"id": "x", "type": "trend", "x": "maddpg", "y": "iddpg", "envs": ["spread-3a"]}]}, "two envs"),
         ({"seeds": []}, "at least one seed"),
+        ({"cells": [{"algo": "maddpg", "env": "spread-3a", "result": "../x"}]}, r"cell 0: unknown keys \['result'\]"),
     ],
 )
 def test_bad_study_files(change, match):
@@ -255,3 +256,22 @@ def test_a_cell_with_a_hyperparameter_set_trains_from_it(tmp_path):
     values = dict(config)
     assert (values["max_grad_norm"], values["action_reg_coef"], values["train_freq"]) == (0.5, 1e-3, 100)
     assert (values["batch_size"], values["learning_starts"]) == (32, 50)  # the study's and the cell's overrides
+
+
+def test_cells_read_another_studys_runs_in_place(tmp_path):
+    """A cell with ``results`` is never trained: its runs are the other study's, at the same budget, and must be done."""
+    source = parse_study({**TINY_STUDY, "seeds": [0]})
+    borrowed = [{**cell, "results": "../tiny"} for cell in TINY_STUDY["cells"]]
+    reader = parse_study({**TINY_STUDY, "name": "reader", "seeds": [0], "cells": borrowed})
+    prepare_folder(source, tmp_path / "tiny")
+    with pytest.raises(ValueError, match=r"maddpg/spread-3a reads its runs from .*tiny, where seed 0 is missing"):
+        run_local(reader, tmp_path / "reader")
+    trained = run_local(source, tmp_path / "tiny", workers=2)
+    assert trained == {"maddpg/spread-3a/seed_0": "done", "iddpg/spread-3a/seed_0": "done"}
+    with pytest.raises(ValueError, match="must hold runs of this study's budget"):
+        run_local(reader.with_budget(n_timesteps=400), tmp_path / "reader-400")
+    assert run_local(reader, tmp_path / "reader") == {}  # nothing to train
+    assert status(reader, tmp_path / "reader")["counts"]["done"] == 2
+    assert not (tmp_path / "reader" / "maddpg").exists()
+    paths = write_report(reader, tmp_path / "reader", reps=100)
+    assert "c1" in paths["report"].read_text()

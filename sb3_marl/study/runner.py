@@ -30,6 +30,11 @@ from sb3_marl.study.spec import Cell, Study
 MAX_RETRIES = 2
 
 
+def source_folder(folder: Path, results: str) -> Path:
+    """The folder of another study that a cell reads its runs from (``..`` taken by name: ``folder`` may not exist)."""
+    return Path(os.path.normpath(folder / results))
+
+
 @dataclass(frozen=True)
 class Task:
     """One run: a cell at one seed, in the study's folder."""
@@ -40,8 +45,9 @@ class Task:
 
     @property
     def log_folder(self) -> Path:
-        """The zoo's ``-f`` folder of this run."""
-        return self.folder / self.cell.label / self.cell.env / f"seed_{self.seed}"
+        """The zoo's ``-f`` folder of this run (in the other study's folder, for a cell that reads its results)."""
+        folder = self.folder if self.cell.results is None else source_folder(self.folder, self.cell.results)
+        return folder / self.cell.label / self.cell.env / f"seed_{self.seed}"
 
     @property
     def run_folder(self) -> Path:
@@ -58,11 +64,22 @@ def tasks(study: Study, folder: Path) -> list[Task]:
 
 
 def prepare_folder(study: Study, folder: Path) -> None:
-    """Create the study's folder, or check that the results already in it are of the same budget and protocol."""
+    """
+    Create the study's folder, or check that the results already in it are of the same budget and protocol; so too
+    the folders that cells read their results from.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     manifest = folder / "study.json"
     # The seeds are not part of it: more seeds of the same budget add runs to the same folder
     budget = {"name": study.name, **{key: value for key, value in study.budget.items() if key != "seeds"}}
+    for source in sorted({cell.results for cell in study.cells if cell.results is not None}):
+        theirs = _read(source_folder(folder, source) / "study.json")
+        if theirs is None or {**theirs, "name": study.name} != budget:
+            raise ValueError(
+                f"Cells of {study.name!r} read their runs from {source_folder(folder, source)}, which holds "
+                f"{'no study' if theirs is None else theirs}: it must hold runs of this study's budget and protocol "
+                f"{ {k: v for k, v in budget.items() if k != 'name'} }."
+            )
     if manifest.is_file():
         saved = json.loads(manifest.read_text())
         if saved != budget:
@@ -88,6 +105,25 @@ def command(study: Study, task: Task, resume: bool) -> list[str]:
     if resume:
         argv += ["--resume", str(task.run_folder)]
     return [*argv, "-params", *params]
+
+
+def pending_tasks(study: Study, folder: Path, max_retries: int = MAX_RETRIES) -> list[Task]:
+    """
+    The runs left to train (or resume). The runs that a cell reads from another study must be done there.
+
+    :raises ValueError: where a run read from another study is not done
+    """
+    pending = []
+    for task in tasks(study, folder):
+        state = task_state(task, max_retries)
+        if task.cell.results is not None and state != "done":
+            raise ValueError(
+                f"The cell {task.cell.key} reads its runs from {source_folder(folder, task.cell.results)}, where "
+                f"seed {task.seed} is {state}: finish that study's run first."
+            )
+        if state == "missing":
+            pending.append(task)
+    return pending
 
 
 def _read(path: Path) -> dict[str, Any] | None:
@@ -172,7 +208,7 @@ def run_local(study: Study, folder: Path, workers: int | None = None, max_retrie
     :return: each run's final state, by ``"<label>/<env>/seed_<seed>"``
     """
     prepare_folder(study, folder)
-    pending = [task for task in tasks(study, folder) if task_state(task, max_retries) == "missing"]
+    pending = pending_tasks(study, folder, max_retries)
     workers = workers or os.cpu_count() or 1
     with ThreadPoolExecutor(max_workers=workers) as pool:
         states = list(pool.map(lambda task: run_task(study, task, max_retries), pending))

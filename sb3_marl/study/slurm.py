@@ -11,7 +11,7 @@ from typing import Any
 
 import submitit
 
-from sb3_marl.study.runner import MAX_RETRIES, Task, prepare_folder, run_task, task_state, tasks
+from sb3_marl.study.runner import MAX_RETRIES, Task, pending_tasks, prepare_folder, run_task
 from sb3_marl.study.spec import Study
 
 
@@ -51,7 +51,7 @@ def submit(
     :return: the submitted (run, job) pairs
     """
     prepare_folder(study, folder)
-    pending = [task for task in tasks(study, folder) if task_state(task, max_retries) == "missing"]
+    pending = pending_tasks(study, folder, max_retries)
     if not pending:
         return []
     executor = submitit.AutoExecutor(folder=folder / "slurm", cluster="slurm")

@@ -12,13 +12,16 @@ A study file (YAML)::
       - {algo: maddpg, env: predator-prey}
       - {algo: maddpg_lstm, env: predator-prey, params: {seq_len: 5}, label: lstm5}
       - {algo: facmac, env: predator-prey, conf: reference, label: facmac_ref}
+      - {algo: maddpg, env: predator-prey, results: ../fig4-300000}   # another study's runs, read in place
     claims:
       - {id: f1-maddpg, finding: 1, text: "...", x: maddpg, y: iddpg, env: predator-prey}
       - {id: f3, finding: 3, text: "...", type: trend, x: maddpg_l, y: maddpg, envs: [spread-3a, spread-6a, spread-9a]}
 
 A cell's ``label`` (default: its algorithm name) names it in claims and reports; ``params`` are ``-params``
 overrides of the algorithm's hyperparameter file, and ``conf`` the zoo's ``-conf``: a shipped hyperparameter set
-(``reference``) or a file, instead of the paper's tables. A ``compare`` claim (the default type) says that ``x`` scores
+(``reference``) or a file, instead of the paper's tables. A cell with ``results`` (a folder relative to this study's,
+e.g. ``../fig4-300000``) is not trained here: its runs are read in place from that study's folder, whose budget and
+protocol must be this study's. A ``compare`` claim (the default type) says that ``x`` scores
 higher than ``y`` on ``env`` (``direction: "<"`` for lower); a ``trend`` claim says that ``x``'s advantage over ``y``
 grows along ``envs``.
 """
@@ -43,6 +46,8 @@ class Cell:
     params: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
     #: the zoo's ``-conf``: a shipped hyperparameter set or a file (None: the paper's tables)
     conf: str | None = None
+    #: another study's folder, relative to this study's, whose runs of this cell are read in place (None: trained here)
+    results: str | None = None
 
     @property
     def key(self) -> str:
@@ -165,9 +170,21 @@ def parse_study(data: dict[str, Any], source: str = "the study") -> Study:
     cells = []
     for i, entry in enumerate(_require(data, "cells", source)):
         algo, env = _require(entry, "algo", f"{source}, cell {i}"), _require(entry, "env", f"{source}, cell {i}")
-        conf = entry.get("conf")
+        unknown = set(entry) - {"algo", "env", "label", "params", "conf", "results"}
+        if unknown:
+            raise ValueError(f"{source}, cell {i}: unknown keys {sorted(unknown)}.")
+        conf, results = entry.get("conf"), entry.get("results")
         params = dict(entry.get("params") or {})
-        cells.append(Cell(str(entry.get("label", algo)), str(algo), str(env), params, None if conf is None else str(conf)))
+        cells.append(
+            Cell(
+                str(entry.get("label", algo)),
+                str(algo),
+                str(env),
+                params,
+                None if conf is None else str(conf),
+                None if results is None else str(results),
+            )
+        )
     keys = [cell.key for cell in cells]
     if len(set(keys)) != len(keys):
         raise ValueError(f"{source}: two cells share a label on one env: {sorted({k for k in keys if keys.count(k) > 1})}.")

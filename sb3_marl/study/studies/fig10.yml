@@ -1,5 +1,5 @@
 # Paper Fig. 10: the tunnel (Table 6). Every algorithm of the paper ran here.
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig10
 description: 'Paper Fig. 10: the tunnel (Table 6).'
 seeds:

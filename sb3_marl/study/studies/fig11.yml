@@ -1,5 +1,5 @@
 # Paper Fig. 11: the simple tunnel with 3 and 6 agents (Tables 6 and 7; individual rewards).
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig11
 description: 'Paper Fig. 11: the simple tunnel with 3 and 6 agents (Tables 6 and 7; individual rewards).'
 seeds:

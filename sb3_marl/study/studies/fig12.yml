@@ -1,5 +1,5 @@
 # Paper Fig. 12: LSTM against self-attention actors at seq_len 5 on predator-prey and spread-3a.
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig12
 description: 'Paper Fig. 12: LSTM against self-attention actors at seq_len 5 on predator-prey and spread-3a.'
 seeds:

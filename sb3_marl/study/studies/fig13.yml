@@ -1,5 +1,5 @@
 # Paper Fig. 13: LSTM, attention and Transformer actors with seq_len 5, 20 and 50 on predator-prey.
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig13
 description: 'Paper Fig. 13: LSTM, attention and Transformer actors with seq_len 5, 20 and 50 on predator-prey.'
 seeds:

@@ -1,5 +1,5 @@
 # Paper Fig. 4: the algorithms on obstacle predator-prey (Table 3's settings).
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig4
 description: 'Paper Fig. 4: the algorithms on obstacle predator-prey (Table 3''s settings).'
 seeds:

@@ -1,5 +1,5 @@
 # Paper Fig. 5: FACMAC with the other agents' utilities from their own critics (facmac) or simulated with the trained agent's critic (facmac_sim).
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig5
 description: 'Paper Fig. 5: FACMAC with the other agents'' utilities from their own critics (facmac) or simulated with the
   trained agent''s critic (facmac_sim).'

@@ -1,5 +1,5 @@
 # Paper Fig. 6: FACMAC with the staged schedule (local critics alone until step 1,000,000, then the mixer) against FACMAC.
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig6
 description: 'Paper Fig. 6: FACMAC with the staged schedule (local critics alone until step 1,000,000, then the mixer) against
   FACMAC.'

@@ -1,5 +1,5 @@
 # Paper Fig. 8: spread with 3, 6 and 9 agents (Tables 4 and 5).
-# Claims: SPEC's findings (finding: N) and the paper's remarks, as comparisons the report decides.
+# Claims: the paper's findings (finding: N, numbered as in docs/reproduction.md) and the paper's remarks, as comparisons the report decides.
 name: fig8
 description: 'Paper Fig. 8: spread with 3, 6 and 9 agents (Tables 4 and 5).'
 seeds:
