@@ -14,7 +14,7 @@ The variants alternate within each repeat (drift hits them alike). On a machine 
 (``--device cpu``), which checks the script and gives the CPU's numbers for comparison.
 
 Usage: ``python benchmarks/gpu.py [--device cuda] [--repeats 3] [--steps 500] [--seq-lens 5 20 50]
-[--precision fp32 bf16]``
+[--precision fp32 bf16 bf16-all]``
 """
 
 import argparse
@@ -23,7 +23,7 @@ import statistics
 import time
 
 import torch as th
-from throughput import BATCH, build, record, time_learn, time_update
+from throughput import BATCH, PRECISIONS, build, record, time_learn, time_update
 
 from sb3_marl import MADDPG
 from sb3_marl.envs import make_vec_env
@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument(
         "--policies", nargs="+", default=["MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
     )
-    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"])
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=list(PRECISIONS))
     parser.add_argument("--out", default="benchmarks/results/gpu.jsonl")
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -63,7 +63,7 @@ def main() -> None:
                 policy=policy,
                 env=make_vec_env("spread-3a", seed=0),
                 device=device,
-                precision=precision,
+                precision=PRECISIONS[precision],
                 replay_buffer_kwargs={"device_storage": storage == "device"},
                 **kwargs,
             )

@@ -10,6 +10,10 @@ the previous commit and on the change, and comparing the two outputs line by lin
 
 Settings: ``seed=0, learning_starts=50, batch_size=32, net_arch=[16, 16]``, window 3 for the sequence actors, on
 mpe2's 3-agent spread (team reward, 25-step episodes) with Box and with discrete actions. One torch thread.
+
+``python benchmarks/param_hashes.py ROOT bf16-all`` trains every network's update in bfloat16 instead: the dict
+``{"actor": "bf16", "critic": "bf16"}`` where the checkout takes one, else ``precision="bf16"``, which autocast
+every network before the precision was chosen per network.
 """
 
 import hashlib
@@ -19,6 +23,7 @@ from pathlib import Path
 
 def main() -> None:
     root = Path(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).parent.parent).resolve()
+    every_network_bf16 = len(sys.argv) > 2 and sys.argv[2] == "bf16-all"
     sys.path.insert(0, str(root))
     import torch as th
     from mpe2 import simple_spread_v4
@@ -27,6 +32,12 @@ def main() -> None:
     from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 
     assert Path(sb3_marl.__file__).resolve().is_relative_to(root), f"sb3_marl imported from {sb3_marl.__file__}"
+    precision: str | dict[str, str] = "fp32"
+    if every_network_bf16:
+        from sb3_marl.common import off_policy_algorithm
+
+        per_network = hasattr(off_policy_algorithm, "PRECISION_NETWORKS")
+        precision = dict.fromkeys(off_policy_algorithm.PRECISION_NETWORKS, "bf16") if per_network else "bf16"
     th.set_num_threads(1)
     for algo in (MADDPG, MATD3, IDDPG, MADDPG_L, FACMAC):
         for policy in ("MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"):
@@ -34,7 +45,14 @@ def main() -> None:
                 env = simple_spread_v4.parallel_env(N=3, max_cycles=25, continuous_actions=continuous, local_ratio=0)
                 kwargs = {} if policy == "MlpPolicy" else {"seq_len": 3}
                 model = algo(
-                    policy, env, seed=0, learning_starts=50, batch_size=32, policy_kwargs={"net_arch": [16, 16]}, **kwargs
+                    policy,
+                    env,
+                    seed=0,
+                    learning_starts=50,
+                    batch_size=32,
+                    policy_kwargs={"net_arch": [16, 16]},
+                    precision=precision,
+                    **kwargs,
                 ).learn(200)
                 blob = b"".join(p.detach().cpu().numpy().tobytes() for p in model.policy.parameters())
                 actions = "box" if continuous else "discrete"

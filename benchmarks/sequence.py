@@ -12,10 +12,13 @@
 - With ``--reference``, the sequence actors are also timed on their reference paths: the attention actors' last
   block computing every position's output (before it computed the last position's only, with its projections
   folded), the LSTM backpropagating through autograd step by step (before its hand-written backward); with
-  ``--precision fp32 bf16`` each setting of ``precision``. The variants alternate within each repeat, on one model.
+  ``--precision fp32 bf16 bf16-all`` each setting of ``precision`` (``bf16-all``: every network in bfloat16). The
+  variants alternate within each repeat, on one model; ``vs first`` is each one's update time over the first
+  variant's, the median of the per-repeat ratios.
+- ``--envs spread-3a predator-prey``: each setting on each env; ``--no-learn``: the update time only.
 
 Usage: ``python benchmarks/sequence.py [--repeats 3] [--steps 300] [--seq-lens 5 20 50] [--reference]
-[--precision fp32 bf16]``
+[--precision fp32 bf16 bf16-all] [--envs spread-3a predator-prey] [--no-learn]``
 """
 
 import argparse
@@ -25,7 +28,7 @@ import statistics
 import time
 
 import torch as th
-from throughput import BATCH, build, record, time_learn, time_update
+from throughput import BATCH, PRECISIONS, build, record, time_learn, time_update
 from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_marl import MADDPG
@@ -161,8 +164,12 @@ def product_ms(products: list[Product], repeats: int = 5) -> float:
 
 
 def use(model, path: str, precision: str) -> None:
-    """Set the model's variant: ``path`` ``"fast"`` or ``"reference"`` (sequence actors), and its ``precision``."""
-    model.precision = precision  # read at every update
+    """
+    Set the model's variant: ``path`` ``"fast"`` or ``"reference"`` (sequence actors), and its ``precision`` (a key
+    of ``PRECISIONS``).
+    """
+    model.precision = PRECISIONS[precision]
+    model.bf16_networks = model._resolve_precision()  # what the model decides at creation, read at every update
     for actor in (model.actor, model.actor_target):
         extractor = getattr(actor, "extractor", None)
         if extractor is not None and extractor.kind == "lstm":
@@ -181,7 +188,9 @@ def main() -> None:
     parser.add_argument(
         "--reference", action="store_true", help="also time the sequence actors' reference paths"
     )
-    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=list(PRECISIONS), help="precision settings")
+    parser.add_argument("--envs", nargs="+", default=["spread-3a"], help="the envs (the registry's names)")
+    parser.add_argument("--no-learn", action="store_true", help="time the update only (no steps/s)")
     args = parser.parse_args()
     th.set_num_threads(1)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
@@ -194,21 +203,24 @@ def main() -> None:
         (policy, seq_len) for seq_len in args.seq_lens for policy in ("LstmPolicy", "AttentionPolicy", "TransformerPolicy")
     ]
     print(
-        f"{'policy':18s} {'seq_len':>7s} {'path':9s} {'prec':4s} {'steps/s':>8s} {'update ms':>9s} {'GFLOP':>6s} "
-        f"{'counted':>7s} {'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
+        f"{'env':13s} {'policy':18s} {'seq_len':>7s} {'path':9s} {'prec':8s} {'bf16 nets':14s} {'steps/s':>8s} "
+        f"{'update ms':>9s} {'vs first':>8s} {'GFLOP':>6s} {'counted':>7s} {'bmm ms':>7s} {'GFLOP/s':>7s} {'update/bmm':>10s}"
     )
-    for policy, seq_len in configs:
+    for env_name, (policy, seq_len) in itertools.product(args.envs, configs):
         paths = ["fast"] + (["reference"] if args.reference and seq_len else [])
         variants = [(path, precision) for path in paths for precision in args.precision]
         runs = {variant: {"steps_per_s": [], "update_ms": []} for variant in variants}
         kwargs = {"seq_len": seq_len} if seq_len else {}
-        model = build(MADDPG, 3, BATCH + 50, policy=policy, env=make_vec_env("spread-3a", seed=0), **kwargs)
+        env = make_vec_env(env_name, seed=0)
+        model = build(MADDPG, env.n_agents, BATCH + 50, policy=policy, env=env, **kwargs)
 
         for _ in range(args.repeats):
             for variant in variants:
                 use(model, *variant)
-                runs[variant]["steps_per_s"].append(time_learn(model, args.steps))
+                if not args.no_learn:
+                    runs[variant]["steps_per_s"].append(time_learn(model, args.steps))
                 runs[variant]["update_ms"].append(time_update(model, args.updates))
+        first = runs[variants[0]]["update_ms"]
         for path, precision in variants:
             use(model, path, precision)
             products = update_products(model)
@@ -216,12 +228,15 @@ def main() -> None:
             run = runs[(path, precision)]
             update_ms = statistics.median(run["update_ms"])
             row = {
+                "env": env_name,
                 "policy": policy,
                 "seq_len": seq_len,
                 "path": path,
                 "precision": precision,
-                "steps_per_s": statistics.median(run["steps_per_s"]),
+                "bf16_networks": sorted(model.bf16_networks),
+                "steps_per_s": statistics.median(run["steps_per_s"]) if run["steps_per_s"] else None,
                 "update_ms": update_ms,
+                "vs_first": statistics.median(t / f for t, f in zip(run["update_ms"], first, strict=True)),
                 "product_gflop": flops / 1e9,
                 "counted_gflop": counted / 1e9,
                 "product_bmm_ms": bmm_ms,
@@ -233,8 +248,9 @@ def main() -> None:
             record(
                 args.out,
                 row,
-                f"{policy:18s} {seq_len or '-':>7} {path:9s} {precision:4s} {row['steps_per_s']:8.1f} {update_ms:9.2f} "
-                f"{flops / 1e9:6.2f} {counted / 1e9:7.2f} {bmm_ms:7.2f} {row['bmm_gflop_per_s']:7.1f} "
+                f"{env_name:13s} {policy:18s} {seq_len or '-':>7} {path:9s} {precision:8s} "
+                f"{','.join(row['bf16_networks']) or '-':14s} {row['steps_per_s'] or float('nan'):8.1f} {update_ms:9.2f} "
+                f"{row['vs_first']:8.2f} {flops / 1e9:6.2f} {counted / 1e9:7.2f} {bmm_ms:7.2f} {row['bmm_gflop_per_s']:7.1f} "
                 f"{row['update_over_products']:10.2f}",
             )
 

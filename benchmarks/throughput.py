@@ -11,12 +11,13 @@ batch 256, ``net_arch=[64, 64]``, one torch thread. Reported per algorithm and N
 - a profile of one env step: env, action selection, buffer add, buffer sample.
 
 With ``--share none all`` each algorithm is measured with each ``share_parameters`` mode, with ``--precision fp32
-bf16`` with each ``precision``, and with ``--stabilisers off clip reg both`` with the stabilisers off, with
-``max_grad_norm=0.5``, with ``action_reg_coef=1e-3`` and with both (all combinations alternate within a repeat, so
-drift hits them alike); the update time of each is also given as a ratio to the first combination's (``vs first``).
+bf16 bf16-all`` with each ``precision`` (``bf16-all``: every network in bfloat16), and with ``--stabilisers off clip
+reg both`` with the stabilisers off, with ``max_grad_norm=0.5``, with ``action_reg_coef=1e-3`` and with both (all
+combinations alternate within a repeat, so drift hits them alike); the update time of each is also given as a ratio
+to the first combination's (``vs first``).
 
 Usage: ``python benchmarks/throughput.py [--agents 3 6 9] [--repeats 3] [--steps 1000] [--share none all]
-[--precision fp32 bf16] [--stabilisers off clip reg both]``
+[--precision fp32 bf16 bf16-all] [--stabilisers off clip reg both]``
 """
 
 import argparse
@@ -36,6 +37,9 @@ from sb3_marl.envs import make_vec_env
 
 BATCH = 256
 HIDDEN = 64
+#: the settings of ``--precision``: ``bf16`` is the library's choice per network (fp32 where bfloat16 does not pay,
+#: or where the hardware has no bfloat16 units); ``bf16-all`` autocasts every network, as ``bf16`` did before
+PRECISIONS = {"fp32": "fp32", "bf16": "bf16", "bf16-all": {"actor": "bf16", "critic": "bf16"}}
 #: the settings of ``--stabilisers``: the algorithm's arguments
 STABILISERS = {
     "off": {},
@@ -246,7 +250,7 @@ def main() -> None:
     parser.add_argument(
         "--share", nargs="+", default=["none"], choices=["none", "actors", "critics", "all"], help="share_parameters modes"
     )
-    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=["fp32", "bf16"], help="precision settings")
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=list(PRECISIONS), help="precision settings")
     parser.add_argument("--stabilisers", nargs="+", default=["off"], choices=list(STABILISERS), help="stabiliser settings")
     parser.add_argument("--no-learn", action="store_true", help="time the update only (no steps/s, floor or profile)")
     args = parser.parse_args()
@@ -283,7 +287,7 @@ def main() -> None:
                 for mode, precision, stabilisers in combinations:
                     algo, kwargs = algos[name]
                     options = {**STABILISERS[stabilisers], **kwargs}
-                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, precision=precision, **options)
+                    model = build(algo, n_agents, warmup=BATCH + 100, share=mode, precision=PRECISIONS[precision], **options)
                     run = runs[(mode, precision, stabilisers)]
                     run["params"].append(sum(model.policy.n_parameters().values()))
                     if args.no_learn:

@@ -198,6 +198,7 @@ def test_folded_attention_gradients(kind, n_layers):
             th.testing.assert_close(fast[2][name], grad, rtol=0, atol=1e-5 * grad.abs().max().item(), msg=name)
 
 
+@pytest.mark.filterwarnings("ignore:precision=.*run emulated")
 def test_memory_task_needs_the_lstm():
     """Measured (seed 0, 3000 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.54 (the bound for no memory: -6)."""
 
@@ -220,7 +221,8 @@ def test_memory_task_needs_the_lstm():
     lstm, mlp = train("LstmPolicy", seq_len=4), train("MlpPolicy")
     assert lstm > -1.0 and mlp < -4.0, f"LSTM {lstm:.2f}, MLP {mlp:.2f}"
     # Learning parity of precision="bf16" (measured, seed 0: -0.00 as in fp32)
-    lstm_bf16 = train("LstmPolicy", seq_len=4, precision="bf16")
+    # every network in bfloat16, as it runs on hardware with bfloat16 units ("bf16" would choose fp32 at seq_len 4)
+    lstm_bf16 = train("LstmPolicy", seq_len=4, precision={"actor": "bf16", "critic": "bf16"})
     assert lstm_bf16 > -1.0, f"LSTM in bf16 {lstm_bf16:.2f}"
 
 

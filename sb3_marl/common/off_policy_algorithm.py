@@ -31,10 +31,30 @@ from sb3_marl.common.distributions import sample_choices
 from sb3_marl.common.env_util import make_vec_env
 from sb3_marl.common.policies import AgentActor, AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
+from sb3_marl.common.utils import bf16_is_native
 from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
 
 #: the settings of ``precision``: the updates' matrix products in fp32, or autocast to bfloat16
 PRECISIONS = ("fp32", "bf16")
+#: the networks whose update ``precision`` sets on its own (FACMAC's mixer is part of its critic: it runs in fp32)
+PRECISION_NETWORKS = ("actor", "critic")
+
+
+def _check_precision(precision: str | dict[str, str], device: th.device) -> None:
+    if isinstance(precision, dict):
+        unknown = sorted(set(precision) - set(PRECISION_NETWORKS))
+        bad = {name: value for name, value in precision.items() if value not in PRECISIONS}
+        if unknown or bad:
+            raise ValueError(
+                f"A precision dict maps the networks {PRECISION_NETWORKS} to one of {PRECISIONS}; got {precision!r}."
+            )
+        wants_bf16 = "bf16" in precision.values()
+    elif precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS} or a dict of them per network, got {precision!r}.")
+    else:
+        wants_bf16 = precision == "bf16"
+    if wants_bf16 and device.type not in ("cpu", "cuda"):
+        raise ValueError(f"precision='bf16' autocasts on CPU and CUDA devices, not {device.type!r}.")
 
 
 def exploration_decay(start: float, end: float, steps: int, total_timesteps: int) -> LinearSchedule:
@@ -113,8 +133,12 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
     :param seq_len: window length of sequence policies ("LstmPolicy", "AttentionPolicy", "TransformerPolicy";
         default 5); not used by "MlpPolicy"
-    :param precision: ``"fp32"``, or ``"bf16"``: the updates' matrix products in bfloat16 (autocast, on CPU and
-        CUDA), with fp32 weights, optimizer state, losses and network outputs; acting stays fp32
+    :param precision: ``"fp32"``; ``"bf16"``: the update's matrix products in bfloat16 (autocast, on CPU and CUDA)
+        in the networks where that pays, on hardware that computes bfloat16 natively (see :attr:`bf16_networks`):
+        the critics that read at least ``BF16_MIN_CRITIC_INPUT`` (400) input features, as the joint critics do at 9
+        agents, and the LSTM actor at ``seq_len`` 20 or more; elsewhere fp32. Or a dict naming each network's, e.g.
+        ``{"actor": "bf16", "critic": "fp32"}`` (a network not named: fp32), which applies as given. Weights,
+        optimizer state, losses and network outputs stay fp32, and so does acting
     :param _init_setup_model: whether to build the networks at creation
     """
 
@@ -158,7 +182,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
-        precision: str = "fp32",
+        precision: str | dict[str, str] = "fp32",
         _init_setup_model: bool = True,
     ):
         _check_exploration("epsilon", epsilon, "a probability, in [0, 1]", lambda value: 0.0 <= value <= 1.0)
@@ -217,12 +241,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         if is_sequence and replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
             raise TypeError(f"Sequence policies need a SequenceReplayBuffer, got {replay_buffer_class.__name__}.")
         self.seq_len = seq_len if seq_len is not None else (5 if is_sequence else None)
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
-        if precision == "bf16" and self.device.type not in ("cpu", "cuda"):
-            raise ValueError(f"precision='bf16' autocasts on CPU and CUDA devices, not {self.device.type!r}.")
-        if precision == "bf16" and self.device.type == "cuda" and not th.cuda.is_bf16_supported():
-            raise ValueError(f"precision='bf16' needs a GPU with bfloat16 support; {th.cuda.get_device_name()} has none.")
+        _check_precision(precision, self.device)
         self.precision = precision
         # The global state of each copy before the next step, (n_copies, state_dim), beside SB3's `_last_obs`.
         self._last_state: np.ndarray | None = None
@@ -338,6 +357,30 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.policy = self.policy.to(self.device)
         self._convert_train_freq()
         self._create_aliases()
+        self.bf16_networks = self._resolve_precision()
+
+    def _resolve_precision(self) -> frozenset[str]:
+        """The networks whose update runs in bfloat16, from ``precision``, the policy and this device."""
+        if isinstance(self.precision, dict):
+            chosen = frozenset(name for name, value in self.precision.items() if value == "bf16")
+            if chosen and not bf16_is_native(self.device):
+                warnings.warn(
+                    f"precision={self.precision}: this {self.device.type} device has no native bfloat16 products, so "
+                    f"the {sorted(chosen)} updates run emulated, many times slower than in fp32.",
+                    stacklevel=2,
+                )
+            return chosen
+        if self.precision == "fp32":
+            return frozenset()
+        if not bf16_is_native(self.device):
+            warnings.warn(
+                f"precision='bf16': this {self.device.type} device has no native bfloat16 products (a CPU needs "
+                "AVX512-BF16, AMX or Arm BF16; a GPU Ampere or later), where they run many times slower than fp32: "
+                "every network trains in fp32 here. A dict precision={'actor': 'bf16', ...} forces them.",
+                stacklevel=2,
+            )
+            return frozenset()
+        return self.policy.bf16_gains()
 
     def _policy_arguments(self) -> dict[str, Any]:
         """The policy's constructor arguments that the algorithm decides (e.g. the critics' input)."""
@@ -356,7 +399,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         # `_last_state` and `_policy_state` are saved, as SB3 saves `_last_obs`: `load(..., force_reset=False)`
         # continues from the saved step with all three. The generator is reseeded from `seed` at load.
         aliases = ["actor", "critic", "actor_target", "critic_target"]
-        return [*super()._excluded_save_params(), *aliases, "np_random"]
+        # `bf16_networks` depends on the device the model is loaded on: decided again at load
+        return [*super()._excluded_save_params(), *aliases, "np_random", "bf16_networks"]
 
     def save_checkpoint(self, path: str, compress: bool = False) -> str:
         """
@@ -441,9 +485,14 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.logger.record("train/epsilon", self.exploration_now(self.epsilon))
         self.logger.record("train/noise_rate", self.exploration_now(self.noise_rate))
 
-    def _autocast(self) -> th.autocast:
-        """The context of the updates' forward passes: bfloat16 products with ``precision="bf16"``, else a no-op."""
-        return th.autocast(self.device.type, dtype=th.bfloat16, enabled=self.precision == "bf16")
+    def _autocast(self, network: str) -> th.autocast:
+        """
+        The context of a network's forward passes in the update: bfloat16 products where :attr:`bf16_networks` has
+        it, else fp32 (also inside another network's bfloat16 context: the contexts nest).
+
+        :param network: ``"actor"`` or ``"critic"``
+        """
+        return th.autocast(self.device.type, dtype=th.bfloat16, enabled=network in self.bf16_networks)
 
     @property
     def n_slots(self) -> int:

@@ -17,6 +17,10 @@ from sb3_marl.common.vec_env import AgentLayout
 
 #: what a critic reads (see :class:`MultiAgentCritic`)
 CRITIC_INPUTS = ("joint", "own", "local")
+#: the fewest input features of a critic whose update ``precision="bf16"`` runs in bfloat16. Measured
+#: (docs/benchmarks.md, ``precision="bf16"``): 1.2-1.6x faster at 432 and 477 (MADDPG-L's and MADDPG's critics at
+#: 9 agents), 17-22% slower at 48-69 (3 agents); the widths between are not measured, so they stay fp32.
+BF16_MIN_CRITIC_INPUT = 400
 
 
 class AgentNetwork(nn.Module):
@@ -127,6 +131,8 @@ class MultiAgentCritic(AgentNetwork):
         shared_dim, own_dim = {"joint": (s + n * a, ids), "own": (s, a + ids), "local": (0, o + a + ids)}[critic_input]
         first_out = net_arch[0] if net_arch else 1
         self.input_layer = AgentCriticInput(n_weights, shared_dim, own_dim, first_out)
+        #: the features each Q-function reads
+        self.input_features = self.input_layer.in_features
         self.body = AgentMlp(n_weights, first_out, 1, net_arch[1:], activation_fn) if net_arch else None
         self.activation = activation_fn()
         # (critic, agent) -> the agent's row block and its group's column in the joint input's weight
@@ -373,6 +379,14 @@ class MultiAgentPolicy(BasePolicy):
     def mode_dependent(self) -> bool:
         """Whether training and evaluation modes compute differently (dropout)."""
         return False
+
+    def bf16_gains(self) -> frozenset[str]:
+        """
+        The networks whose update runs faster with bfloat16 products on hardware that has them (what
+        ``precision="bf16"`` autocasts): the critics with at least :data:`BF16_MIN_CRITIC_INPUT` input features.
+        The MLP actors' products are too small to gain: the casts cost more than they save.
+        """
+        return frozenset({"critic"}) if self.critic.input_features >= BF16_MIN_CRITIC_INPUT else frozenset()
 
     def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
         return self._predict(obs, deterministic)

@@ -87,6 +87,8 @@ class SequencePolicy(MultiAgentPolicy):
 
     #: the sequence extractor
     kind: ClassVar[str]
+    #: the shortest window at which the actor's update runs faster with bfloat16 products (None: at none measured)
+    bf16_min_seq_len: ClassVar[int | None] = None
 
     def __init__(
         self,
@@ -119,6 +121,12 @@ class SequencePolicy(MultiAgentPolicy):
     @property
     def mode_dependent(self) -> bool:
         return self.kind != "lstm" and self.actor_kwargs["dropout"] > 0
+
+    def bf16_gains(self) -> frozenset[str]:
+        gains = super().bf16_gains()
+        if self.bf16_min_seq_len is not None and self.seq_len >= self.bf16_min_seq_len:
+            gains |= {"actor"}
+        return gains
 
     def _make_actor(self, net_arch: list[int]) -> AgentActor:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
@@ -199,6 +207,8 @@ class LstmPolicy(SequencePolicy):
     """LSTM actors over the window (MADDPG-LSTMactor)."""
 
     kind = "lstm"
+    # docs/benchmarks.md, ``precision="bf16"``: 1.19x at seq_len 20, 0.98x at 50, 0.95x at 5
+    bf16_min_seq_len = 20
 
 
 class AttentionPolicy(SequencePolicy):

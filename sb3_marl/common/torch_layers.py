@@ -272,7 +272,7 @@ class AgentCriticInput(nn.Module):
     def __init__(self, n_groups: int, shared_dim: int, own_dim: int, out_features: int):
         super().__init__()
         fan_in = shared_dim + own_dim
-        self.n_groups, self.out_features = n_groups, out_features
+        self.n_groups, self.in_features, self.out_features = n_groups, fan_in, out_features
         # A part of size 0 has no weight (the parameter is None).
         self.shared_weight = nn.Parameter(th.empty(shared_dim, n_groups, out_features)) if shared_dim else None
         self.own_weight = nn.Parameter(th.empty(n_groups, own_dim, out_features)) if own_dim else None

@@ -1,5 +1,6 @@
 """Small helpers shared by the algorithms."""
 
+import platform
 from collections.abc import Iterable
 
 import torch as th
@@ -78,3 +79,21 @@ class AgentGradClipper:
             if others:
                 norms.append(th.nn.utils.clip_grad_norm_(others, self.max_norm, foreach=True).view(1))
         return th.cat(norms) if norms else th.zeros(0)
+
+
+def bf16_is_native(device: th.device) -> bool:
+    """
+    Whether ``device`` computes bfloat16 matrix products in hardware: a CUDA GPU with bfloat16 units (Ampere or
+    later), or a CPU with AVX512-BF16, AMX or Arm's BF16 instructions. Elsewhere PyTorch emulates them, many times
+    slower than fp32 (on an AVX2 CPU, a batched bfloat16 product falls back to one small ``addmm`` per batch entry).
+
+    :param device: the model's device
+    :return: True where bfloat16 products run natively
+    """
+    if device.type == "cuda":
+        return th.cuda.is_bf16_supported(including_emulation=False)
+    if device.type != "cpu":
+        return False
+    if th.cpu._is_avx512_bf16_supported() or th.cpu._is_amx_tile_supported():
+        return True
+    return platform.machine().lower() in ("arm64", "aarch64") and th.ops.mkldnn._is_mkldnn_bf16_supported()

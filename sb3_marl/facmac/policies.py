@@ -104,6 +104,7 @@ class FactoredCritic(AgentNetwork):
     ):
         super().__init__()
         self.utilities = MultiAgentCritic(layout, "local", net_arch, activation_fn, 1, groups, agent_id)
+        self.input_features = self.utilities.input_features  # the utilities' (the mixer computes in fp32)
         self.mixer = MixingNetwork(layout.n_agents, layout.state_dim, mixer, mixing_embed_dim, hypernet_dim)
 
     def forward(self, obs: th.Tensor, state: th.Tensor, actions: th.Tensor) -> th.Tensor:

@@ -50,7 +50,7 @@ class MADDPG(MATD3):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
-        precision: str = "fp32",
+        precision: str | dict[str, str] = "fp32",
         max_grad_norm: float | None = None,
         action_reg_coef: float = 0.0,
         _init_setup_model: bool = True,

@@ -65,8 +65,9 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param device: PyTorch device
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
     :param seq_len: window length of sequence policies (default 5); not used by "MlpPolicy"
-    :param precision: ``"fp32"`` or ``"bf16"`` (the updates' matrix products in bfloat16, see
-        :class:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm`)
+    :param precision: ``"fp32"``, ``"bf16"`` (the update's matrix products in bfloat16 in the networks where that
+        pays on this hardware) or a dict per network, ``{"actor": "bf16", "critic": "fp32"}``; see
+        :class:`~sb3_marl.common.off_policy_algorithm.MultiAgentOffPolicyAlgorithm`
     :param max_grad_norm: clip each agent's critic gradients, and each agent's actor gradients, to this norm
         (:class:`~sb3_marl.common.utils.AgentGradClipper`: per critic of an agent, per group under parameter
         sharing; FACMAC's mixer as one more unit); None: no clipping (the paper's setting). The reference code bases
@@ -119,7 +120,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         device: th.device | str = "auto",
         seed: int | None = None,
         seq_len: int | None = None,
-        precision: str = "fp32",
+        precision: str | dict[str, str] = "fp32",
         max_grad_norm: float | None = None,
         action_reg_coef: float = 0.0,
         _init_setup_model: bool = True,
@@ -196,7 +197,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         noise times ``target_policy_noise``, clipped to ``target_noise_clip`` (Gumbel noise unscaled and unclipped
         would sample the target policy's categorical).
         """
-        outputs = self.actor_target(*next_actor_inputs)
+        with self._autocast("actor"):
+            outputs = self.actor_target(*next_actor_inputs)
         if self.policy.layout.discrete:
             return self.policy.categorical.greedy(outputs, self.target_policy_noise, self.target_noise_clip)
         if self.target_policy_noise > 0:
@@ -233,9 +235,11 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             the actor-output penalty, summed over the agents (None when ``action_reg_coef`` is 0)
         """
         if self.action_reg_coef == 0:
-            actions, penalty = self.policy.train_actions(*data.actor_inputs), None
+            with self._autocast("actor"):
+                actions, penalty = self.policy.train_actions(*data.actor_inputs), None
         else:
-            actions, pre_squash = self.policy.train_actions_and_pre_squash(*data.actor_inputs)
+            with self._autocast("actor"):
+                actions, pre_squash = self.policy.train_actions_and_pre_squash(*data.actor_inputs)
             penalty = self.policy.pre_squash_penalty(pre_squash, self.action_reg_coef)
             self._update_values["action_reg_loss"] = penalty.detach()
         self._update_values["policy_actions"] = actions.detach()
@@ -299,7 +303,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             self._n_updates += 1
             data = self.replay_buffer.sample(batch_size)
 
-            with self._autocast():
+            # The critics' context; the actors' forward passes inside set their own (`_target_actions`)
+            with self._autocast("critic"):
                 critic_loss, n_critic_terms = self._critic_loss(data)
             self._check_loss("critic", critic_loss)
             self.critic.optimizer.zero_grad()
@@ -309,7 +314,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             critic_losses.append(critic_loss.detach() / n_critic_terms)
 
             if self._n_updates % self.policy_delay == 0:
-                with self._autocast():
+                with self._autocast("critic"):  # and the actors' inside, in `_policy_actions`
                     actor_loss, n_actor_terms = self._actor_loss(data)
                 self._check_loss("actor", actor_loss)
                 self.actor.optimizer.zero_grad()
