@@ -229,11 +229,18 @@ def test_imports_flow_one_way():
     import sb3_marl
 
     root = Path(sb3_marl.__file__).parent
+    packages = {path.relative_to(root).parts[0] for path in root.glob("*/**/*.py")}
+    undeclared = sorted(packages - set(ALLOWED_IMPORTS))
+    assert not undeclared, (
+        f"sb3_marl's packages {undeclared} are not in tests/test_api.py's ALLOWED_IMPORTS: declare there which of "
+        "sb3_marl's packages each may import (an algorithm: common, matd3 and itself), as the others are."
+    )
     broken = []
     for path in root.rglob("*.py"):
-        layer = path.relative_to(root).parts[0] if len(path.relative_to(root).parts) > 1 else None
-        if layer not in ALLOWED_IMPORTS:
+        parts = path.relative_to(root).parts
+        if len(parts) == 1:
             continue  # the package's __init__ and the entry-point shims sit on top of everything
+        layer = parts[0]
         for node in ast.walk(ast.parse(path.read_text())):
             names = [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             names += [alias.name for alias in node.names] if isinstance(node, ast.Import) else []

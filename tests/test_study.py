@@ -1,5 +1,6 @@
 """The study engine: study files, the local executor (a killed worker's run resumes), statistics, the report."""
 
+import contextlib
 import json
 import os
 import re
@@ -12,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from sb3_marl import MADDPG
-from sb3_marl.study import load_study, parse_study, shipped_studies
+from sb3_marl.study import load_study, parse_study, runner, shipped_studies
 from sb3_marl.study.__main__ import main
 from sb3_marl.study.report import figure, write_report
-from sb3_marl.study.runner import prepare_folder, run_local, run_task, status, tasks
+from sb3_marl.study.runner import Task, prepare_folder, run_local, run_task, status, task_state, tasks
 from sb3_marl.study.stats import (
     Curve,
     interval_estimates,
@@ -206,6 +208,30 @@ def test_figure_of_a_study_still_running_marks_its_empty_panels(tmp_path: Path):
     assert (tmp_path / "fig8.png").stat().st_size > 0
 
 
+def test_a_marker_left_by_a_dead_host_is_reclaimed(tmp_path, monkeypatch):
+    """Another host's ``.running`` marker counts while its heartbeat is fresh; once stale, the run is resumed here."""
+    study = parse_study({**TINY_STUDY, "seeds": [0], "cells": TINY_STUDY["cells"][:1], "claims": []})
+    (task,) = tasks(study, tmp_path)
+    task.log_folder.mkdir(parents=True)
+    marker = task.marker("running")
+    marker.write_text(json.dumps({"host": "a-node-that-died", "pid": 1}))
+    assert task_state(task) == "running" and run_local(study, tmp_path) == {}  # left alone: it may be training
+    stale = time.time() - runner.STALE_S - 1
+    os.utime(marker, (stale, stale))
+    assert task_state(task) == "missing"
+    # A run writes its marker every HEARTBEAT_S seconds while it trains, and removes it at the end
+    monkeypatch.setattr(runner, "HEARTBEAT_S", 0.05)
+    beats: set[float] = set()
+    thread = threading.Thread(target=lambda: run_task(study, task))
+    thread.start()
+    while thread.is_alive():
+        with contextlib.suppress(FileNotFoundError):
+            beats.add(marker.stat().st_mtime)
+        time.sleep(0.01)
+    assert task_state(task) == "done" and not marker.exists()
+    assert len(beats) >= 3, beats
+
+
 def _slurm_is_up() -> bool:
     import shutil
     import subprocess
@@ -237,7 +263,14 @@ def test_tiny_study_on_slurm_with_a_requeued_job(tmp_path: Path):
     assert [job.result() for _, job in submitted] == ["done"] * 4
     assert "Resuming" in (victim.log_folder / "train.log").read_text()
     assert status(study, folder)["counts"]["done"] == 4
-    assert MADDPG.load(victim.run_folder / "spread-3a.zip").num_timesteps == 300
+    requeued = MADDPG.load(victim.run_folder / "spread-3a.zip")
+    assert requeued.num_timesteps == 300
+    # the same result as the run never interrupted, trained here
+    alone = study.with_cells([victim.cell.key]).with_budget(seeds=[victim.seed])
+    assert run_local(alone, tmp_path / "uninterrupted") == {f"{victim.cell.key}/seed_{victim.seed}": "done"}
+    reference = MADDPG.load(Task(victim.cell, victim.seed, tmp_path / "uninterrupted").run_folder / "spread-3a.zip")
+    for param, expected in zip(requeued.policy.parameters(), reference.policy.parameters(), strict=True):
+        assert th.equal(param, expected)
     assert main(["run", str(study_file), "--folder", str(folder), "--executor", "slurm"]) == 0  # nothing left
     paths = write_report(study, folder, reps=200)
     assert all(path.is_file() for path in paths.values())

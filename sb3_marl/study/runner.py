@@ -3,13 +3,16 @@
 Layout: ``<folder>/study.json`` (the budget the results are of), and per cell and seed the zoo log folder
 ``<folder>/<label>/<env>/seed_<seed>/``, whose run is ``<algo>/<env>_1/`` exactly as ``python -m sb3_marl.train``
 writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.running`` (host and pid of the process
-training it), ``.done`` (the wall time and env steps of the process that finished it: a resumed run's last part,
-from ``resumed_from``) and ``.failures`` (how many times it failed, the last error). The small
-results of a run (``.done``, ``evaluations.npz``, ``monitor.csv``, the config files) are what a repository keeps;
-models and checkpoints are not needed once a run is done.
+training it, rewritten every ``HEARTBEAT_S`` seconds while it trains), ``.done`` (the wall time and env steps of the
+process that finished it: a resumed run's last part, from ``resumed_from``) and ``.failures`` (how many times it
+failed, the last error). The small results of a run (``.done``, ``evaluations.npz``, ``monitor.csv``, the config
+files) are what a repository keeps; models and checkpoints are not needed once a run is done.
 
 ``run`` is idempotent: finished runs are skipped; interrupted ones resume from their latest training checkpoint
-(``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed.
+(``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed. A ``.running`` marker
+counts as a live run where its process is alive (on this host), or where its heartbeat is younger than ``STALE_S``
+(on another host, e.g. a Slurm node): the marker of a job killed or requeued elsewhere goes stale, and the run is
+resumed by the next runner that sees it.
 """
 
 import json
@@ -28,6 +31,10 @@ from typing import Any
 from sb3_marl.study.spec import Cell, Study
 
 MAX_RETRIES = 2
+#: seconds between two writes of a training run's ``.running`` marker
+HEARTBEAT_S = 30.0
+#: a marker of another host not written for this long is a dead run's (10 heartbeats: a busy file system's delay)
+STALE_S = 10 * HEARTBEAT_S
 
 
 def source_folder(folder: Path, results: str) -> Path:
@@ -133,14 +140,32 @@ def _read(path: Path) -> dict[str, Any] | None:
         return None
 
 
-def _alive(marker: dict[str, Any] | None) -> bool:
-    if marker is None or marker.get("host") != socket.gethostname():
-        return marker is not None  # another host's run: trust its marker
+def _alive(path: Path) -> bool:
+    """Whether the ``.running`` marker at ``path`` is a live run's: its process on this host, its heartbeat elsewhere."""
+    marker = _read(path)
+    if marker is None:
+        return False
+    if marker.get("host") != socket.gethostname():
+        try:
+            return time.time() - path.stat().st_mtime < STALE_S
+        except FileNotFoundError:  # its run ended meanwhile
+            return False
     try:
         os.kill(int(marker["pid"]), 0)
     except (ProcessLookupError, PermissionError, ValueError):
         return False
     return True
+
+
+def _wait_with_heartbeat(process: subprocess.Popen, marker: Path) -> int:
+    """Wait for the training process, writing its ``.running`` marker every ``HEARTBEAT_S`` seconds."""
+    content = json.dumps({"host": socket.gethostname(), "pid": process.pid})
+    while True:
+        marker.write_text(content)
+        try:
+            return process.wait(timeout=HEARTBEAT_S)
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def task_state(task: Task, max_retries: int = MAX_RETRIES) -> str:
@@ -150,7 +175,7 @@ def task_state(task: Task, max_retries: int = MAX_RETRIES) -> str:
     """
     if task.marker("done").is_file() and (task.run_folder / "evaluations.npz").is_file():
         return "done"
-    if _alive(_read(task.marker("running"))):
+    if _alive(task.marker("running")):
         return "running"
     failures = _read(task.marker("failures")) or {"count": 0}
     return "failed" if failures["count"] > max_retries else "missing"
@@ -188,9 +213,10 @@ def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
             log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(command(study, task, resume))}\n")
             log.flush()
             process = subprocess.Popen(command(study, task, resume), stdout=log, stderr=subprocess.STDOUT)
-            task.marker("running").write_text(json.dumps({"host": socket.gethostname(), "pid": process.pid}))
-            returncode = process.wait()
-        task.marker("running").unlink(missing_ok=True)
+            try:
+                returncode = _wait_with_heartbeat(process, task.marker("running"))
+            finally:  # also when this runner is killed (Slurm's SIGTERM before a requeue): leave no marker
+                task.marker("running").unlink(missing_ok=True)
         if returncode == 0 and (task.run_folder / f"{task.cell.env}.zip").is_file():
             # the steps this process trained, in its seconds: a resumed run's rate is its last part's
             trained = {"seconds": time.time() - start, "steps": study.n_timesteps - resumed_from}
