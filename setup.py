@@ -29,6 +29,8 @@ setup(
         "supersuit>=3.9,<4",
         "mpe2>=1.0,<2",
         "numpy>=1.24",
+        # the replay buffers' memory check, as SB3's (optional there)
+        "psutil>=5",
     ],
     extras_require={
         # The tests cover the rl-zoo workflow and its plots, so they need both extras

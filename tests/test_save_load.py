@@ -51,3 +51,46 @@ def test_replay_buffer_round_trip(tmp_path):
     for name in model.replay_buffer.array_names:
         np.testing.assert_array_equal(getattr(other.replay_buffer, name), getattr(model.replay_buffer, name))
     other.learn(60)  # and it trains from it
+
+
+def test_saved_replay_buffer_holds_its_filled_rows_only(tmp_path, monkeypatch):
+    """2k steps in a 500k buffer: a file of the stored steps, not of the capacity (264 MB before); old files load."""
+    from sb3_marl import MADDPG
+    from sb3_marl.common.buffers import MultiAgentReplayBuffer, _to_numpy
+
+    settings = {"buffer_size": 500_000, "learning_starts": 10_000, "seed": 0}
+    model = MADDPG("MlpPolicy", "spread-3a", **settings).learn(2000)  # no update: filling only
+    model.save_replay_buffer(tmp_path / "buffer")
+    assert (tmp_path / "buffer.pkl").stat().st_size < 5e6
+    other = MADDPG("MlpPolicy", "spread-3a", **settings)
+    other.load_replay_buffer(tmp_path / "buffer")
+    for loaded in (other.replay_buffer,):
+        assert (loaded.pos, loaded.full, loaded.buffer_size) == (2000, False, 500_000)
+        for name in model.replay_buffer.array_names:
+            np.testing.assert_array_equal(getattr(loaded, name), getattr(model.replay_buffer, name))
+    # a file written with every row, as before
+    monkeypatch.setattr(
+        MultiAgentReplayBuffer,
+        "__getstate__",
+        lambda self: {**self.__dict__, **{name: _to_numpy(getattr(self, name)) for name in self.array_names}},
+    )
+    model.save_replay_buffer(tmp_path / "full")
+    monkeypatch.undo()
+    assert (tmp_path / "full.pkl").stat().st_size > 100e6
+    other.load_replay_buffer(tmp_path / "full")
+    for name in model.replay_buffer.array_names:
+        np.testing.assert_array_equal(getattr(other.replay_buffer, name), getattr(model.replay_buffer, name))
+    other.learn(200, reset_num_timesteps=False)
+
+
+def test_a_buffer_larger_than_the_memory_warns(monkeypatch):
+    """As SB3's ReplayBuffer: the arrays' bytes at full capacity against the memory available."""
+    import collections
+
+    from sb3_marl.common import buffers
+
+    memory = collections.namedtuple("memory", "available")
+    monkeypatch.setattr(buffers.psutil, "virtual_memory", lambda: memory(10**8))
+    env = make_vec_env(spread)
+    with pytest.warns(UserWarning, match=r"buffer 0\.53GB > 0\.10GB \(1000000 joint transitions of 528 bytes\)"):
+        buffers.MultiAgentReplayBuffer(1_000_000, env.observation_space, env.action_space, layout=env.layout)

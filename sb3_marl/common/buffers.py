@@ -1,8 +1,10 @@
 """Replay buffers that store joint transitions: all agents of one env copy at one step, plus the global state."""
 
+import warnings
 from typing import Any, cast
 
 import numpy as np
+import psutil
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
@@ -97,6 +99,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         if buffer_size < 1:
             raise ValueError(f"buffer_size is the number of joint transitions kept: at least 1, got {buffer_size}.")
         BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_copies * layout.n_agents)
+        mem_available = psutil.virtual_memory().available  # before the arrays take it, as SB3 measures it
         self.n_copies = n_copies
         self.device_storage = self.device.type == "cuda" if device_storage is None else device_storage
         self.buffer_size = max(buffer_size // n_copies, 1)
@@ -129,6 +132,26 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             self._state_index = np.concatenate(
                 [a * layout.max_obs_dim + np.arange(dim) for a, dim in enumerate(layout.obs_dims)]
             )
+        self._check_memory(mem_available)
+
+    def _check_memory(self, mem_available: int) -> None:
+        """
+        SB3's check (``ReplayBuffer.__init__``, which this buffer does not call): warn when the arrays, at their
+        full capacity, need more memory than the host has available. Numpy commits the pages as they are written,
+        so an oversized buffer fails late, mid-run; the warning says so at creation. Device storage: the device's
+        own allocator fails at once.
+        """
+        if self.device_storage and self.device.type != "cpu":
+            return
+        # a subclass's own arrays come after this (SequenceReplayBuffer's episode starts: one byte per row)
+        total = sum(getattr(self, name).nbytes for name in self.array_names if hasattr(self, name))
+        if total > mem_available:
+            warnings.warn(
+                "This system does not have apparently enough memory to store the complete replay buffer "
+                f"{total / 1e9:.2f}GB > {mem_available / 1e9:.2f}GB ({self.buffer_size * self.n_copies} joint "
+                f"transitions of {total / (self.buffer_size * self.n_copies):.0f} bytes): lower buffer_size.",
+                stacklevel=2,
+            )
 
     def _zeros(self, shape: tuple[int, ...], dtype: Any) -> np.ndarray | th.Tensor:
         """A stored array: numpy, or a tensor on the device with ``device_storage``."""
@@ -144,12 +167,24 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             array[rows] = th.as_tensor(value, device=array.device)
 
     def __getstate__(self) -> dict[str, Any]:
-        # Pickled (``save_replay_buffer``) as numpy arrays, so that the file loads on any machine; the loading model
-        # puts them back on its device (``place_storage``).
+        # Pickled (``save_replay_buffer``, SB3's CheckpointCallback) as numpy arrays, so that the file loads on any
+        # machine (the loading model puts them back on its device, ``place_storage``), and of the filled rows only,
+        # as the training checkpoint stores them: the file grows with the stored steps, not with the capacity.
         state = self.__dict__.copy()
+        rows = self.buffer_size if self.full else self.pos
         for name in self.array_names:
-            state[name] = _to_numpy(state[name])
+            state[name] = _to_numpy(state[name][:rows])
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Back to the full capacity; a file written before the filled rows only were pickled holds all of them.
+        self.__dict__.update(state)
+        for name in self.array_names:
+            filled = getattr(self, name)
+            if len(filled) < self.buffer_size:
+                array = np.zeros((self.buffer_size, *filled.shape[1:]), dtype=filled.dtype)
+                array[: len(filled)] = filled
+                setattr(self, name, array)
 
     def place_storage(self) -> None:
         """Put the arrays where ``device_storage`` and :attr:`device` say (after a load, or a change of device)."""

@@ -386,7 +386,8 @@ class MultiAgentPolicy(BasePolicy):
         ``precision="bf16"`` autocasts): the critics with at least :data:`BF16_MIN_CRITIC_INPUT` input features.
         The MLP actors' products are too small to gain: the casts cost more than they save.
         """
-        return frozenset({"critic"}) if self.critic.input_features >= BF16_MIN_CRITIC_INPUT else frozenset()
+        features: int = getattr(self.critic, "input_features")  # noqa: B009 (MultiAgentCritic's and FactoredCritic's)
+        return frozenset({"critic"}) if features >= BF16_MIN_CRITIC_INPUT else frozenset()
 
     def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
         return self._predict(obs, deterministic)
