@@ -105,6 +105,16 @@ def test_bad_hyperparameters(kwargs, match):
         MADDPG("MlpPolicy", spread(), **kwargs)
 
 
+@pytest.mark.parametrize(
+    "train_freq,n_envs,match",
+    [(0, 1, "at least one step or episode, got 0"), ((1, "episode"), 2, "in episodes needs one env copy.*has 2")],
+)
+def test_train_freq_that_sb3_refuses(train_freq, n_envs, match):
+    model = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=n_envs), train_freq=train_freq, **TINY)
+    with pytest.raises(ValueError, match=match):
+        model.learn(50)
+
+
 def test_bad_observation_shape_to_predict():
     model = MADDPG("MlpPolicy", spread(), **TINY)
     with pytest.raises(ValueError, match="does not fit 3 agents"):

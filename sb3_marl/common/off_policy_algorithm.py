@@ -14,7 +14,14 @@ from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
+from stable_baselines3.common.type_aliases import (
+    GymEnv,
+    MaybeCallback,
+    RolloutReturn,
+    Schedule,
+    TrainFreq,
+    TrainFrequencyUnit,
+)
 from stable_baselines3.common.utils import (
     FloatSchedule,
     LinearSchedule,
@@ -710,6 +717,14 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.policy.set_training_mode(False)
         num_collected_steps, num_collected_episodes = 0, 0
         n_copies, n_agents = env.n_copies, env.n_agents
+        # SB3's own checks (asserts there): an empty rollout would never end; episodes of several copies end apart
+        if train_freq.frequency < 1:
+            raise ValueError(f"train_freq must collect at least one step or episode, got {train_freq.frequency}.")
+        if n_copies > 1 and train_freq.unit == TrainFrequencyUnit.EPISODE:
+            raise ValueError(
+                f"train_freq in episodes needs one env copy, as in SB3; this env has {n_copies}: give train_freq in "
+                "steps (of all copies)."
+            )
         callback.on_rollout_start()
         continue_training = True
         while should_collect_more_steps(train_freq, num_collected_steps, num_collected_episodes):
