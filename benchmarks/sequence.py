@@ -2,10 +2,10 @@
 
 - Bytes per stored joint transition of ``SequenceReplayBuffer`` at ``seq_len`` 5, 20, 50 next to the flat
   ``MultiAgentReplayBuffer`` (spread-3a, 3 agents).
-- Env steps per second of MADDPG on spread-3a with MlpPolicy and with LstmPolicy, AttentionPolicy and
-  TransformerPolicy at ``seq_len`` 5, 20, 50, in the setting of ``benchmarks/throughput.py`` (one env copy, one
-  update per env step at batch 256, ``net_arch=[64, 64]``, one torch thread), and the update time alone.
-  Medians over ``--repeats``; the MLP baseline is measured in the same process.
+- Env steps per second of MADDPG on spread-3a with MlpPolicy and with every sequence actor (LstmPolicy, GruPolicy,
+  AttentionPolicy, TransformerPolicy) at ``seq_len`` 5, 20, 50, in the setting of ``benchmarks/throughput.py``
+  (one env copy, one update per env step at batch 256, ``net_arch=[64, 64]``, one torch thread), and the update
+  time alone. Medians over ``--repeats``; the MLP baseline is measured in the same process.
 - The matrix products of one update, counted analytically from the architecture (:func:`update_products`) and
   checked against PyTorch's FLOP counter, and the time ``torch.bmm`` takes for exactly these products, measured in
   the same run: ``update / products`` is how far the update is from its arithmetic.
@@ -32,7 +32,9 @@ from throughput import BATCH, PRECISIONS, build, record, time_learn, time_update
 from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_marl import MADDPG
+from sb3_marl.common.actor_kinds import sequence_policy_names
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
+from sb3_marl.common.torch_layers import AgentSequenceExtractor
 from sb3_marl.envs import make_vec_env
 
 
@@ -90,7 +92,14 @@ def update_products(model) -> list[Product]:
         return products + _passes(layers, 2, 0, 1) + _passes(layers[1:], 0, 1, 0)
     extractor, seq_len = actor.extractor, policy.seq_len
     d = extractor.features_dim
-    if extractor.kind == "lstm":
+    if policy.kind == "gru":
+        # each step's input and hidden halves (the hidden one also at the first step, on a zero state, for its bias);
+        # autograd step by step, with no input gradient into the window or into the first, zero, state
+        inputs, steps = [(n, b, o, 3 * d)] * seq_len, [(n, b, d, 3 * d)] * seq_len
+        products += _passes(inputs + steps, 1, 0, 0)  # the target actor
+        products += _passes(inputs + steps, 1, 0, 1) + _passes(steps[1:], 0, 1, 0)
+        return products + _passes(head, 2, 1, 1)
+    if policy.kind == "lstm":
         # each step's input half of the gates and, from the second step, its hidden half (the first hidden state is
         # zero): the target actor forward only; the online actor forward and backward
         inputs, step = [(n, b, o, 4 * d)] * seq_len, [(n, b, d, 4 * d)] * (seq_len - 1)
@@ -172,9 +181,11 @@ def use(model, path: str, precision: str) -> None:
     model.bf16_networks = model._resolve_precision()  # what the model decides at creation, read at every update
     for actor in (model.actor, model.actor_target):
         extractor = getattr(actor, "extractor", None)
-        if extractor is not None and extractor.kind == "lstm":
+        if not isinstance(extractor, AgentSequenceExtractor):  # the MLP's and the GRU's have one path only
+            continue
+        if extractor.kind == "lstm":
             extractor.lstm.hand_backward = path == "fast"
-        elif extractor is not None:
+        else:
             extractor.last_query_only = path == "fast"
 
 
@@ -200,7 +211,7 @@ def main() -> None:
         print(f"  {name:12s} {value:8.1f}")
 
     configs = [("MlpPolicy", None)] + [
-        (policy, seq_len) for seq_len in args.seq_lens for policy in ("LstmPolicy", "AttentionPolicy", "TransformerPolicy")
+        (policy, seq_len) for seq_len in args.seq_lens for policy in sequence_policy_names()
     ]
     print(
         f"{'env':13s} {'policy':18s} {'seq_len':>7s} {'path':9s} {'prec':8s} {'bf16 nets':14s} {'steps/s':>8s} "

@@ -3,9 +3,13 @@ import torch as th
 from mpe2 import simple_spread_v4, simple_tag_v4
 
 from sb3_marl import IDDPG, MADDPG, MADDPG_L, MATD3
+from sb3_marl.common.actor_kinds import sequence_policy_names
 
 # The per-agent-critic algorithms (FACMAC needs a team reward: tests/test_facmac_matd3.py).
 ALGOS = [MADDPG, MADDPG_L, IDDPG, MATD3]
+#: every registered sequence actor, and the MLP's: the policies the test matrix runs
+SEQUENCE_POLICIES = sequence_policy_names()
+POLICIES = ["MlpPolicy", *SEQUENCE_POLICIES]
 # Tiny settings: these tests check behaviour, not performance.
 TINY = {"learning_starts": 50, "batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}}
 

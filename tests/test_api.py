@@ -6,14 +6,13 @@ import sys
 import numpy as np
 import pytest
 import torch as th
-from conftest import ALGOS, TINY, spread, tag, team_spread
+from conftest import ALGOS, POLICIES, TINY, spread, tag, team_spread
 from toy_envs import ToyEnv
 
 from sb3_marl import FACMAC, MADDPG, MATD3
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.envs import make_env, make_vec_env
 
-POLICIES = ["MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
 SEQUENCE_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 8, "n_heads": 2, "ff_dim": 16}}
 
 

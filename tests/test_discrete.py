@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import TINY, discrete_spread
+from conftest import POLICIES, TINY, discrete_spread
 from gymnasium import spaces
 from toy_envs import ToyEnv
 
@@ -12,7 +12,6 @@ from sb3_marl.common.distributions import CategoricalActions
 from sb3_marl.common.vec_env import AgentLayout
 from sb3_marl.envs import make_vec_env
 
-POLICIES = ["MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
 SEQUENCE_TINY = {**TINY, "seq_len": 3, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 16}}
 
 

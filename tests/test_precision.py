@@ -6,12 +6,11 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import TINY, spread, team_spread
+from conftest import POLICIES, TINY, spread, team_spread
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.envs import make_vec_env
 
-POLICIES = ["MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
 SMALL = {**TINY, "policy_kwargs": {"net_arch": [16, 16], "hidden_size": 16, "ff_dim": 32}}
 #: every network in bfloat16, on any hardware (emulated where it has no bfloat16 units: slow, and warned of)
 ALL_BF16 = {"actor": "bf16", "critic": "bf16"}

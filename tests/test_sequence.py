@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import TINY, spread, team_spread
+from conftest import SEQUENCE_POLICIES, TINY, spread, team_spread
 from toy_envs import CueEnv
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
+from sb3_marl.common.gru import AgentGRU
 from sb3_marl.common.torch_layers import AgentLSTM, AgentSequenceExtractor
 from sb3_marl.envs import make_vec_env
 
-SEQUENCE_POLICIES = ["LstmPolicy", "AttentionPolicy", "TransformerPolicy"]
 SEQ_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 32}}
 
 
@@ -198,6 +198,29 @@ def test_folded_attention_gradients(kind, n_layers):
             th.testing.assert_close(fast[2][name], grad, rtol=0, atol=1e-5 * grad.abs().max().item(), msg=name)
 
 
+def test_gru_is_torchs_gru_per_agent():
+    """Each agent's AgentGRU computes torch.nn.GRU's last hidden state; a masked prefix is as if skipped."""
+    th.manual_seed(0)
+    n_agents, batch, seq_len, input_dim, hidden = 3, 4, 6, 5, 8
+    gru = AgentGRU(n_agents, input_dim, hidden)
+    x = th.randn(n_agents, batch, seq_len, input_dim)
+    mask = th.ones(batch, seq_len, dtype=th.bool)
+    mask[1, :2] = False  # the second window starts two steps late
+    x[:, 1, :2] = 0.0
+    out = gru(x, mask)
+    for agent in range(n_agents):
+        reference = th.nn.GRU(input_dim, hidden, batch_first=True)
+        with th.no_grad():
+            reference.weight_ih_l0.copy_(gru.input_gates.weight[agent].t())
+            reference.bias_ih_l0.copy_(gru.input_gates.bias[agent, 0])
+            reference.weight_hh_l0.copy_(gru.hidden_gates[agent].t())
+            reference.bias_hh_l0.copy_(gru.hidden_bias[agent, 0])
+        for b in range(batch):
+            start = 2 if b == 1 else 0
+            expected = reference(x[agent, b : b + 1, start:])[1][0, 0]
+            th.testing.assert_close(out[agent, b], expected, rtol=1e-5, atol=1e-6)
+
+
 @pytest.mark.filterwarnings("ignore:precision=.*run emulated")
 def test_memory_task_needs_the_lstm():
     """Measured (seed 0, 3000 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.54 (the bound for no memory: -6)."""
@@ -224,6 +247,8 @@ def test_memory_task_needs_the_lstm():
     # every network in bfloat16, as it runs on hardware with bfloat16 units ("bf16" would choose fp32 at seq_len 4)
     lstm_bf16 = train("LstmPolicy", seq_len=4, precision={"actor": "bf16", "critic": "bf16"})
     assert lstm_bf16 > -1.0, f"LSTM in bf16 {lstm_bf16:.2f}"
+    gru = train("GruPolicy", seq_len=4)  # the other recurrent actor remembers the cue as well
+    assert gru > -1.0, f"GRU {gru:.2f}"
 
 
 @pytest.mark.parametrize("algo", [MADDPG, MADDPG_L, IDDPG, MATD3, FACMAC])

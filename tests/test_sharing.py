@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import ALGOS, TINY, discrete_spread, discrete_tag, tag, team_spread
+from conftest import ALGOS, POLICIES, TINY, discrete_spread, discrete_tag, tag, team_spread
 
 from sb3_marl import FACMAC, MADDPG, MATD3
 from sb3_marl.common.torch_layers import AgentGroups
@@ -139,7 +139,7 @@ def test_sharing_seeds_reproduce(mode):
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("policy", ["MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy"])
+@pytest.mark.parametrize("policy", POLICIES)
 def test_sequence_and_facmac_with_sharing(policy, tmp_path):
     tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
     env = make_vec_env(lambda: team_spread(3), seed=0)

@@ -20,7 +20,7 @@ from stable_baselines3.common.monitor import load_results
 
 from sb3_marl import FACMAC
 from sb3_marl.common.env_util import make_vec_env
-from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, register_env
+from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, SEQUENCE_ALGOS, register_env
 from sb3_marl.zoo.enjoy import enjoy
 from sb3_marl.zoo.hyperparams_opt import NET_ARCHS
 from sb3_marl.zoo.plot import plot_curves
@@ -293,7 +293,7 @@ def test_sampled_hyperparameters_construct_the_model(algo: str):
     model = ALGOS[algo](policy, "spread-3a", learning_starts=10, **sampled)
     assert model.policy_kwargs["net_arch"] == [256, 256] and model.batch_size == 64
     assert model.policy.critic.optimizer.param_groups[0]["lr"] == 3e-3
-    assert (model.seq_len == 10) == (algo in {"maddpg_lstm", "maddpg_attention", "maddpg_transformer"})
+    assert (model.seq_len == 10) == (algo in SEQUENCE_ALGOS)
     model.learn(20)
 
 

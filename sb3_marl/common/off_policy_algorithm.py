@@ -32,6 +32,7 @@ from stable_baselines3.common.utils import (
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common import checkpoint
+from sb3_marl.common.actor_kinds import sequence_policy_names
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
 from sb3_marl.common.distributions import sample_choices
@@ -138,8 +139,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param verbose: 0 no output, 1 info, 2 debug
     :param device: PyTorch device
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
-    :param seq_len: window length of sequence policies ("LstmPolicy", "AttentionPolicy", "TransformerPolicy";
-        default 5); not used by "MlpPolicy"
+    :param seq_len: window length of sequence policies (``common/actor_kinds.py``: "LstmPolicy", "GruPolicy",
+        "AttentionPolicy", "TransformerPolicy"; default 5); not used by "MlpPolicy"
     :param precision: ``"fp32"``; ``"bf16"``: the update's matrix products in bfloat16 (autocast, on CPU and CUDA)
         in the networks where that pays, on hardware that computes bfloat16 natively (see :attr:`bf16_networks`):
         the critics that read at least ``BF16_MIN_CRITIC_INPUT`` (400) input features, as the joint critics do at 9
@@ -242,8 +243,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             raise ValueError(f"seq_len is the window length of sequence policies: an integer >= 1, got {seq_len!r}.")
         if seq_len is not None and not is_sequence:
             raise ValueError(
-                f"seq_len={seq_len} is for sequence policies (LstmPolicy, AttentionPolicy, TransformerPolicy), but the "
-                f"policy is {self.policy_class.__name__}, which reads the current step only."
+                f"seq_len={seq_len} is for sequence policies ({', '.join(sequence_policy_names())}), but the policy is "
+                f"{self.policy_class.__name__}, which reads the current step only."
             )
         if is_sequence and replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
             raise TypeError(f"Sequence policies need a SequenceReplayBuffer, got {replay_buffer_class.__name__}.")

@@ -6,6 +6,7 @@ The actor of agent a decides u_a at step t from its last ``seq_len`` observation
 states, and reset where ``episode_start`` is true.
 """
 
+from collections.abc import Callable
 from typing import Any, ClassVar, cast
 
 import numpy as np
@@ -29,32 +30,30 @@ class SequenceActor(AgentActor):
     actions: logits), read from the last (current) position of the window.
 
     :param layout: the agents' sizes
-    :param kind: ``"lstm"``, ``"attention"`` or ``"transformer"``
-    :param seq_len: window length
+    :param make_extractor: ``(n_groups, input_dim) -> extractor``, the sequence extractor (a module
+        ``(windows, mask) -> (n_groups, batch, features_dim)`` with a ``features_dim``), as the policy's kind builds it
     :param net_arch: hidden layers of the MLP head after the sequence extractor
     :param activation_fn: activation of the head
     :param groups: the agents that share one network (None: none do)
     :param agent_id: shared networks read each agent's one-hot position in its group beside every observation
-    :param extractor_kwargs: ``hidden_size``, ``n_heads``, ``ff_dim``, ``dropout``, ``n_layers``
     """
 
     def __init__(
         self,
         layout: AgentLayout,
-        kind: str,
-        seq_len: int,
+        make_extractor: Callable[[int, int], nn.Module],
         net_arch: list[int],
         activation_fn: type[nn.Module],
         groups: AgentGroups | None = None,
         agent_id: bool = True,
-        **extractor_kwargs: Any,
     ):
         super().__init__()
         groups = groups or AgentGroups.separate(layout.n_agents)
         self.grouping = AgentGrouping(groups, agent_id=agent_id and groups.shared)
         n, in_dim = groups.n_groups, layout.max_obs_dim + self.grouping.id_dim
-        self.extractor = AgentSequenceExtractor(n, in_dim, seq_len, kind, **extractor_kwargs)
-        self.head = AgentMlp(n, self.extractor.features_dim, layout.act_width, net_arch, activation_fn)
+        self.extractor = make_extractor(n, in_dim)
+        features_dim: int = getattr(self.extractor, "features_dim")  # noqa: B009 (every extractor's, see above)
+        self.head = AgentMlp(n, features_dim, layout.act_width, net_arch, activation_fn)
         self.action_head = make_action_head(layout)
 
     def pre_squash(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
@@ -85,8 +84,10 @@ class SequencePolicy(MultiAgentPolicy):
     :param n_layers: Transformer encoder layers
     """
 
-    #: the sequence extractor
+    #: the sequence extractor's name (the registry's key, :data:`sb3_marl.common.actor_kinds.SEQUENCE_POLICIES`)
     kind: ClassVar[str]
+    #: whether the extractor has dropout (``dropout`` > 0 then makes training and evaluation modes differ)
+    has_dropout: ClassVar[bool] = False
     #: the shortest window at which the actor's update runs faster with bfloat16 products (None: at none measured)
     bf16_min_seq_len: ClassVar[int | None] = None
 
@@ -120,7 +121,7 @@ class SequencePolicy(MultiAgentPolicy):
 
     @property
     def mode_dependent(self) -> bool:
-        return self.kind != "lstm" and self.actor_kwargs["dropout"] > 0
+        return self.has_dropout and self.actor_kwargs["dropout"] > 0
 
     def bf16_gains(self) -> frozenset[str]:
         gains = super().bf16_gains()
@@ -128,11 +129,26 @@ class SequencePolicy(MultiAgentPolicy):
             gains |= {"actor"}
         return gains
 
+    def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
+        """
+        The sequence extractor of this kind (a subclass for a new kind overrides it).
+
+        :param n_groups: the agents (or groups sharing one network)
+        :param input_dim: the size of each window step
+        :param extractor_kwargs: ``hidden_size``, ``n_heads``, ``ff_dim``, ``dropout``, ``n_layers``
+        :return: a module ``(windows, mask) -> (n_groups, batch, features_dim)``
+        """
+        return AgentSequenceExtractor(n_groups, input_dim, self.seq_len, self.kind, **extractor_kwargs)
+
     def _make_actor(self, net_arch: list[int]) -> AgentActor:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
-        groups = self.actor_groups
         return SequenceActor(
-            self.layout, self.kind, self.seq_len, net_arch, self.activation_fn, groups, self.agent_id, **extractor_kwargs
+            self.layout,
+            lambda n_groups, input_dim: self.make_extractor(n_groups, input_dim, **extractor_kwargs),
+            net_arch,
+            self.activation_fn,
+            self.actor_groups,
+            self.agent_id,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -215,10 +231,12 @@ class AttentionPolicy(SequencePolicy):
     """One self-attention layer with residual and LayerNorm over the window (MADDPG-ATTENTIONactor)."""
 
     kind = "attention"
+    has_dropout = True
 
 
 class TransformerPolicy(SequencePolicy):
     """Transformer encoder actors over the window (MADDPG-TRANSactor)."""
 
     kind = "transformer"
+    has_dropout = True
 

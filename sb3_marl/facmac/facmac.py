@@ -11,14 +11,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.vec_env import MultiAgentVecEnv
-from sb3_marl.facmac.policies import (
-    FACMACAttentionPolicy,
-    FACMACLstmPolicy,
-    FACMACPolicy,
-    FACMACTransformerPolicy,
-    FactoredCritic,
-    MlpPolicy,
-)
+from sb3_marl.facmac.policies import POLICY_ALIASES, FACMACPolicy, FactoredCritic
 from sb3_marl.matd3.matd3 import MATD3
 
 SelfFACMAC = TypeVar("SelfFACMAC", bound="FACMAC")
@@ -86,12 +79,7 @@ class FACMAC(MATD3):
     policy: FACMACPolicy
     critic: FactoredCritic
     critic_target: FactoredCritic
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": MlpPolicy,
-        "LstmPolicy": FACMACLstmPolicy,
-        "AttentionPolicy": FACMACAttentionPolicy,
-        "TransformerPolicy": FACMACTransformerPolicy,
-    }
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = POLICY_ALIASES  # type: ignore[assignment]
 
     def __init__(
         self,

@@ -5,8 +5,9 @@ from typing import Any
 import torch as th
 from torch import nn
 
+from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
 from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
-from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
+from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.torch_layers import AgentGroups, full_precision
 from sb3_marl.common.vec_env import AgentLayout
 
@@ -201,13 +202,22 @@ class FACMACPolicy(MultiAgentPolicy):
 MlpPolicy = FACMACPolicy
 
 
-class FACMACLstmPolicy(LstmPolicy, FACMACPolicy):
-    """FACMAC with LSTM actors."""
+def _with_factored_critic(sequence_policy: type[SequencePolicy]) -> type[FACMACPolicy]:
+    """FACMAC's policy with the actors of a sequence kind: ``FACMAC<Name>``, e.g. ``FACMACLstmPolicy``."""
+    name = f"FACMAC{sequence_policy.__name__}"
+    doc = f"FACMAC with the actors of :class:`~{sequence_policy.__module__}.{sequence_policy.__name__}`."
+    return type(name, (sequence_policy, FACMACPolicy), {"__doc__": doc, "__module__": __name__})
 
 
-class FACMACAttentionPolicy(AttentionPolicy, FACMACPolicy):
-    """FACMAC with self-attention actors."""
+#: FACMAC's policy per sequence actor kind, for every registered kind
+FACMAC_SEQUENCE_POLICIES: dict[str, type[FACMACPolicy]] = {
+    kind: _with_factored_critic(policy) for kind, policy in SEQUENCE_POLICIES.items()
+}
+# Module attributes by their names, as saved models refer to a policy class (FACMACLstmPolicy, ...)
+globals().update({policy.__name__: policy for policy in FACMAC_SEQUENCE_POLICIES.values()})
 
-
-class FACMACTransformerPolicy(TransformerPolicy, FACMACPolicy):
-    """FACMAC with Transformer actors."""
+#: ``policy=`` by name, as MATD3's (the FACMAC classes behind the same names)
+POLICY_ALIASES = {
+    "MlpPolicy": FACMACPolicy,
+    **{SEQUENCE_POLICIES[kind].__name__: policy for kind, policy in FACMAC_SEQUENCE_POLICIES.items()},
+}

@@ -12,7 +12,7 @@ from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
 from sb3_marl.common.policies import CRITIC_INPUTS
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
 from sb3_marl.common.utils import AgentGradClipper, soft_update
-from sb3_marl.matd3.policies import AttentionPolicy, LstmPolicy, MlpPolicy, TransformerPolicy
+from sb3_marl.matd3.policies import POLICY_ALIASES
 
 SelfMATD3 = TypeVar("SelfMATD3", bound="MATD3")
 
@@ -28,7 +28,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     This is the family's general algorithm, as SB3's TD3 is DDPG's: MADDPG is MATD3 with one critic, no target
     smoothing and no delay; MADDPG-L and IDDPG change the critic input as well; FACMAC changes the losses.
 
-    :param policy: the policy model to use ("MlpPolicy", "LstmPolicy", "AttentionPolicy", "TransformerPolicy")
+    :param policy: the policy model to use ("MlpPolicy", "LstmPolicy", "GruPolicy", "AttentionPolicy",
+        "TransformerPolicy": ``POLICY_ALIASES``)
     :param env: the env to learn from: a PettingZoo ``ParallelEnv``, a factory of one, a SuperSuit vec env of one,
         a :class:`~sb3_marl.common.vec_env.MultiAgentVecEnv`, or a registered name (``"spread-6a"``,
         ``"simple_spread_v4"``, ...); None when loading
@@ -83,12 +84,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param _init_setup_model: whether to build the networks at creation
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": MlpPolicy,
-        "LstmPolicy": LstmPolicy,
-        "AttentionPolicy": AttentionPolicy,
-        "TransformerPolicy": TransformerPolicy,
-    }
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = POLICY_ALIASES  # type: ignore[assignment]
 
     def __init__(
         self,

@@ -14,6 +14,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.common import env_util
+from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
 
 _missing = [name for name in ("rl_zoo3", "optuna", "yaml") if importlib.util.find_spec(name) is None]
 if _missing:
@@ -32,10 +33,10 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {
     "facmac": FACMAC,
     "facmac_sim": FACMAC,
     "facmac_staged": FACMAC,
-    "maddpg_lstm": MADDPG,
-    "maddpg_attention": MADDPG,
-    "maddpg_transformer": MADDPG,
 }
+#: ``maddpg_<kind>``: MADDPG with each registered sequence actor (``common/actor_kinds.py``)
+SEQUENCE_ALGOS = [f"maddpg_{kind}" for kind in SEQUENCE_POLICIES]
+ALGOS.update(dict.fromkeys(SEQUENCE_ALGOS, MADDPG))
 
 
 def env_ids() -> list[str]:
@@ -57,4 +58,4 @@ def register_env(env_id: str, factory: Callable[..., ParallelEnv], description: 
     register_gym_id(env_id)
 
 
-__all__ = ["ALGOS", "HYPERPARAMS_DIR", "env_ids", "register_env"]
+__all__ = ["ALGOS", "HYPERPARAMS_DIR", "SEQUENCE_ALGOS", "env_ids", "register_env"]

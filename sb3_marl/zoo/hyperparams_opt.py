@@ -8,6 +8,8 @@ from typing import Any
 
 import optuna
 
+from sb3_marl.zoo import ALGOS, SEQUENCE_ALGOS
+
 NET_ARCHS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
 
 
@@ -64,17 +66,9 @@ def sample_sequence_params(trial: optuna.Trial, n_actions: int, n_envs: int, add
     return convert_params(params)
 
 
+#: the optuna sampler of every zoo name (``ALGOS``): the sequence actors' also samples ``seq_len``
 HYPERPARAMS_SAMPLER = {
-    "maddpg": sample_maddpg_params,
-    "maddpg_l": sample_maddpg_params,
-    "iddpg": sample_maddpg_params,
-    "matd3": sample_maddpg_params,
-    "facmac": sample_maddpg_params,
-    "facmac_sim": sample_maddpg_params,
-    "facmac_staged": sample_maddpg_params,
-    "maddpg_lstm": sample_sequence_params,
-    "maddpg_attention": sample_sequence_params,
-    "maddpg_transformer": sample_sequence_params,
+    name: sample_sequence_params if name in SEQUENCE_ALGOS else sample_maddpg_params for name in ALGOS
 }
 
 HYPERPARAMS_CONVERTER = dict.fromkeys(HYPERPARAMS_SAMPLER, convert_params)
