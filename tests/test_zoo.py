@@ -325,3 +325,13 @@ def test_every_rl_zoo3_name_we_use_exists():
     # The callbacks we patch in are built by rl_zoo3 with the arguments our classes take
     for module, name, _ in rl_zoo3_compat.PATCHES:
         assert name in inspect.getsource(module), f"{module.__name__} no longer uses {name}"
+
+
+def test_train_help_lists_our_flags_then_rl_zoo3s(capsys):
+    with pytest.raises(SystemExit):
+        train(["--help"])
+    out = capsys.readouterr().out
+    for flag in ("--resume [PATH]", "--checkpoint-freq N", "--checkpoint-keep K", "-conf reference"):
+        assert flag in out, flag
+    assert out.index("--checkpoint-keep K") < out.index("--eval-freq")  # rl_zoo3's own flags follow
+    assert "maddpg_gru" in out

@@ -38,10 +38,31 @@ def zoo_patched(manager: type[MultiAgentExperimentManager] = MultiAgentExperimen
 
 def _run_options(argv: list[str]) -> tuple[type[MultiAgentExperimentManager], list[str]]:
     """Our flags out of the command line: the manager that carries them, and the rest for rl_zoo3."""
-    parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--resume", nargs="?", const="", default=None, metavar="PATH")
-    parser.add_argument("--checkpoint-freq", type=int, default=None)
-    parser.add_argument("--checkpoint-keep", type=int, default=2)
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_marl.train",
+        add_help=False,
+        description="sb3_marl's own options; rl_zoo3's follow. --num-threads defaults to 1 here (one torch thread per "
+        "run); -conf also takes a shipped hyperparameter set's name (-conf reference).",
+    )
+    parser.add_argument(
+        "--resume",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="PATH",
+        help="continue the latest run of this command (its log folder, algorithm and env), or the run folder PATH, "
+        "from its latest training checkpoint, to the same -n total",
+    )
+    parser.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a training checkpoint every N env steps (default: every 50,000 for runs longer than that; 0: none)",
+    )
+    parser.add_argument("--checkpoint-keep", type=int, default=2, metavar="K", help="keep the last K checkpoints")
+    if "-h" in argv or "--help" in argv:
+        print(parser.format_help())  # then rl_zoo3's own help, which exits
     options, rest = parser.parse_known_args(argv)
     check_dict_arguments(rest)
     if options.checkpoint_freq is not None and options.checkpoint_freq < 0:
