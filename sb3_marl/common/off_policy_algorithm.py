@@ -529,8 +529,9 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
             dict as a PettingZoo ``ParallelEnv`` returns it
         :param state: the policy state (sequence policies), None for MLP policies
         :param episode_start: where an episode starts (resets the state of sequence policies)
-        :param deterministic: unused: the policies are deterministic, and exploration is applied in training
-            only (as SB3's TD3 and DDPG do)
+        :param deterministic: for discrete actions, each agent's most likely choice (True) or a sample of its
+            categorical (False); Box actions are deterministic either way, as SB3's TD3 and DDPG's are (exploration
+            noise is applied in training only)
         :return: the actions (per slot, or a dict for a dict) and the next state
         """
         return self.policy.predict(observation, state, episode_start, deterministic)

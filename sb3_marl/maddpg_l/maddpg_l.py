@@ -19,8 +19,10 @@ class MADDPG_L(MATD3):
     action, Q_a(s, u_a), so its input does not grow with the number of agents' actions.
 
     The parameters are :class:`~sb3_marl.MATD3`'s, less the ones this special case fixes (``critic_input="own"``,
-    one critic per agent, ``policy_delay=1``, no target policy smoothing); the defaults are the paper's (actor lr
-    1e-3, critic lr 1e-2, gamma 0.95, tau 0.01, buffer 500k, batch 256, epsilon 0.1, noise rate 0.1).
+    one critic per agent, ``policy_delay=1``, no target policy smoothing); the defaults are the paper's (Table 2:
+    critic lr 1e-2, gamma 0.95, batch 256, epsilon 0.1, noise rate 0.1; Tables 3-7: actor lr 1e-3) and, where it
+    gives none, those of the PyTorch MADDPG whose options its Table 2 repeats (tau 0.01, buffer 500k;
+    ``zoo/hyperparams/maddpg.yml``).
     """
 
     def __init__(
