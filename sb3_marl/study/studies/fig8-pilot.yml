@@ -18,3 +18,6 @@ cells:
 - {algo: maddpg, env: spread-6a, label: batch256, params: {batch_size: 256}}
 - {algo: maddpg, env: spread-6a, label: critic_lr_1e-3, params: {critic_learning_rate: 0.001}}
 - {algo: maddpg, env: spread-6a, label: reference, conf: reference}
+# the combination, as the singles disagree (none ends clearly above the untrained policy at 100k): the best single
+# (critic lr 1e-3) with the reference set's stabilisers, at the paper's batch 32
+- {algo: maddpg, env: spread-6a, label: critic_lr_1e-3_stabilised, params: {critic_learning_rate: 0.001, max_grad_norm: 0.5, action_reg_coef: 0.001}}
