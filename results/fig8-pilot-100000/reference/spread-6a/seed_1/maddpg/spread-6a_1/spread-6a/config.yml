@@ -1,0 +1,35 @@
+!!python/object/apply:collections.OrderedDict
+- - - action_reg_coef
+    - 0.001
+  - - batch_size
+    - 1024
+  - - buffer_size
+    - 1000000
+  - - critic_learning_rate
+    - 0.01
+  - - env_kwargs
+    - max_cycles: 100
+  - - epsilon
+    - 0.1
+  - - gamma
+    - 0.95
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.01
+  - - learning_starts
+    - 15000
+  - - max_grad_norm
+    - 0.5
+  - - n_timesteps
+    - 2000000.0
+  - - noise_rate
+    - 0.1
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64])
+  - - tau
+    - 0.01
+  - - train_freq
+    - 100
