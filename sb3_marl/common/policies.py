@@ -123,7 +123,8 @@ class MultiAgentCritic(AgentNetwork):
             raise ValueError(f"n_critics must be at least 1, got {n_critics}.")
         self.critic_input, self.n_critics = critic_input, n_critics
         n, a, s, o = layout.n_agents, layout.act_width, layout.state_dim, layout.max_obs_dim
-        self.n_agents, self.act_dim, self.state_dim = n, a, s
+        # act_width: each agent's action entries as the critics read them (discrete: the one-hot blocks)
+        self.n_agents, self.act_width, self.state_dim = n, a, s
         groups = groups or AgentGroups.separate(n)
         self.grouping = AgentGrouping(groups, n_critics, agent_id and groups.shared)
         ids = self.grouping.id_dim
@@ -142,12 +143,12 @@ class MultiAgentCritic(AgentNetwork):
         self.register_buffer("_group_index", th.as_tensor(groups.group_of)[agent_index], persistent=False)
 
     def _own_action_weight(self) -> th.Tensor:
-        """(n_critics * n_agents, act_dim, out): the rows of the joint input's weight that read each critic's own action."""
+        """(n_critics * n_agents, act_width, out): the rows of the joint input's weight that read each critic's own action."""
         assert self.input_layer.shared_weight is not None  # the joint input (the only caller) is all shared
-        weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_dim, n_weights, out)
+        weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_width, n_weights, out)
         n, out = self.n_agents, weight.shape[-1]
-        # Rows of agent a's action, columns of a's critic c (its group's): (n_critics * n_agents, act_dim, out)
-        weight = weight.view(n, self.act_dim, self.n_critics, self.grouping.groups.n_groups, out)
+        # Rows of agent a's action, columns of a's critic c (its group's): (n_critics * n_agents, act_width, out)
+        weight = weight.view(n, self.act_width, self.n_critics, self.grouping.groups.n_groups, out)
         return weight[self._agent_index, :, self._critic_index, self._group_index]
 
     def _per_critic(self, x: th.Tensor) -> th.Tensor:
@@ -166,7 +167,7 @@ class MultiAgentCritic(AgentNetwork):
         :param state: (batch, state_dim)
         :param actions: (n_agents, batch, act_width), the joint action (from the buffer or target policies; discrete
             actions one-hot)
-        :param policy_actions: (n_agents, batch, act_dim) or None. If given, critic a evaluates agent a's action
+        :param policy_actions: (n_agents, batch, act_width) or None. If given, critic a evaluates agent a's action
             ``policy_actions[a]`` with the other agents' actions from ``actions`` (the MADDPG actor step)
         :return: (n_critics, n_agents, batch)
         """
@@ -204,7 +205,7 @@ class MultiAgentCritic(AgentNetwork):
         Each critic's value of any observation-action pairs (``critic_input="local"`` only): FACMAC's simulated
         utilities, where agent a's critic judges every agent's observation and action.
 
-        :param inputs: (n_critics * n_agents, batch, obs_dim + act_dim), the pairs that each critic reads
+        :param inputs: (n_critics * n_agents, batch, obs_dim + act_width), the pairs that each critic reads
         :return: (n_critics * n_agents, batch)
         """
         if self.critic_input != "local":
