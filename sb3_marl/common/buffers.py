@@ -390,7 +390,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             batch, state_index = len(batch_inds), self._index(self._state_index)[0]
             if isinstance(obs, np.ndarray):
                 states, next_states = obs.reshape(batch, -1)[:, state_index], next_obs.reshape(batch, -1)[:, state_index]
-            else:  # index_select: torch's advanced indexing along dim 1 is 5x slower on CPU
+            else:  # index_select: torch's advanced indexing along dim 1 is slower on CPU
                 states = th.index_select(obs.reshape(batch, -1), 1, state_index)
                 next_states = th.index_select(next_obs.reshape(batch, -1), 1, state_index)
         observations, next_observations = self._agent_major(obs), self._agent_major(next_obs)

@@ -323,7 +323,7 @@ class MultiAgentPolicy(BasePolicy):
             target.requires_grad_(False)
             target.train(False)
         if self.optimizer_class is th.optim.Adam and not {"fused", "foreach"} & set(self.optimizer_kwargs):
-            # The fused kernel is 3x faster than the default per-tensor loop on CPU (benchmarks/throughput.py).
+            # The fused kernel is faster than the default per-tensor loop on CPU (docs/benchmarks.md, "What limits it").
             self.optimizer_kwargs = {**self.optimizer_kwargs, "fused": True}
         critic_lr = critic_lr_schedule if critic_lr_schedule is not None else lr_schedule
         # Typed as a factory: `Optimizer`'s own signature is (params, defaults), the concrete optimizers take `lr`.

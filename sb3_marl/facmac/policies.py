@@ -69,8 +69,8 @@ class MixingNetwork(nn.Module):
         w2 = self.hyper_w2(state).view(batch, self.embed_dim, 1)
         if self.mixer == "monotonic":
             w1, w2 = w1.abs(), w2.abs()
-        # One set per state: (1 x m) by (m x e) products per sample, which bmm runs 2-3x slower than a broadcast
-        # multiply and sum (docs/benchmarks.md, FACMAC); k sets (the simulated utilities) keep bmm, where the
+        # One set per state: (1 x m) by (m x e) products per sample, which bmm runs slower than a broadcast
+        # multiply and sum (docs/benchmarks.md, "MATD3 and FACMAC"); k sets (the simulated utilities) keep bmm, where the
         # broadcast's (batch, k, m, e) tensor would be large.
         product = _per_sample_product if single else th.bmm
         hidden = nn.functional.elu(product(qs.permute(2, 0, 1), w1) + self.hyper_b1(state).unsqueeze(1))  # (batch, k, e)
