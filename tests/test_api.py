@@ -249,3 +249,33 @@ def test_imports_flow_one_way():
                     if target not in ALLOWED_IMPORTS[layer]:
                         broken.append(f"{path.relative_to(root)} imports {name}")
     assert broken == []
+
+
+def test_the_architecture_page_lists_every_module():
+    """docs/architecture.md's layout: every file it names exists, and every module of the package is named."""
+    import re
+    from pathlib import Path
+
+    import sb3_marl
+
+    root = Path(sb3_marl.__file__).parent
+    page = (root.parent / "docs" / "architecture.md").read_text()
+    block = page.split("## Layers", 1)[1].split("```")[1]
+    listed, folders = set(), []  # folders: (indent, path) of the enclosing folders
+    for line in block.splitlines():
+        entry = line.split("#", 1)[0]
+        if not entry.strip() or entry.strip() == "sb3_marl/":
+            continue
+        indent = len(entry) - len(entry.lstrip())
+        folders = [(i, f) for i, f in folders if i < indent]
+        name = entry.strip()
+        assert re.fullmatch(r"[\w.]+/?", name), f"one name per line in the layout, got {name!r}"
+        path = "/".join([f for _, f in folders] + [name.rstrip("/")])
+        if name.endswith("/"):
+            folders.append((indent, name.rstrip("/")))
+            assert (root / path).is_dir(), f"the layout lists {path}/, which is not in the package"
+        else:
+            assert (root / path).is_file(), f"the layout lists {path}, which is not in the package"
+            listed.add(path)
+    modules = {str(path.relative_to(root)) for path in root.rglob("*.py")}
+    assert sorted(modules - listed) == [], "modules missing from docs/architecture.md's layout"
