@@ -70,6 +70,10 @@ def test_greedy_and_smoothed_targets():
     smoothed = head.greedy(logits, noise_scale=1.0, noise_clip=0.5)
     assert (smoothed * (1 - head.action_mask)).abs().sum() == 0  # never a padded choice
     assert 0 < (smoothed != greedy).any(-1).float().mean() < 1  # the clipped noise changes some choices only
+    # a clip of 0 means no noise, as for Box actions (it meant "no clip" before)
+    th.testing.assert_close(head.greedy(logits, noise_scale=1.0, noise_clip=0.0), greedy)
+    unclipped = head.greedy(logits, noise_scale=1.0)
+    assert (unclipped != greedy).any(-1).float().mean() > (smoothed != greedy).any(-1).float().mean()
 
 
 def test_env_gets_actions_in_its_spaces():

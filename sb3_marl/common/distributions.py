@@ -6,6 +6,8 @@ entries (the most choices of any sub-action; an agent's extra choices are paddin
 outputs ``(n_agents, batch, max_act_dim * n_choices)`` logits and a critic reads one-hot vectors of that width.
 """
 
+import math
+
 import numpy as np
 import torch as th
 from torch import nn
@@ -94,21 +96,20 @@ class CategoricalActions(nn.Module):
         blocks = self._blocks(logits if noise is None else logits + noise)
         return blocks.argmax(dim=-1) * self.sub_mask.long()
 
-    def greedy(self, logits: th.Tensor, noise_scale: float = 0.0, noise_clip: float = 0.0) -> th.Tensor:
+    def greedy(self, logits: th.Tensor, noise_scale: float = 0.0, noise_clip: float = math.inf) -> th.Tensor:
         """
         The one-hot argmax; with ``noise_scale > 0``, of the logits plus clipped Gumbel noise (MATD3's target policy
         smoothing for discrete actions: ``noise_scale`` 1 and no clip would sample the target policy's categorical).
 
         :param logits: (n_agents, batch, width)
         :param noise_scale: scale of the Gumbel noise on the logits
-        :param noise_clip: the scaled noise is clipped to [-clip, clip] (0: no clip)
+        :param noise_clip: the scaled noise is clipped to [-clip, clip], as TD3 clips its Gaussian (0: no noise;
+            ``math.inf``: no clip)
         :return: one-hot actions, (n_agents, batch, width)
         """
         noise = None
         if noise_scale > 0:
-            noise = sample_gumbel(logits.shape, logits) * noise_scale
-            if noise_clip > 0:
-                noise = noise.clamp(-noise_clip, noise_clip)
+            noise = (sample_gumbel(logits.shape, logits) * noise_scale).clamp(-noise_clip, noise_clip)
         return self.one_hot(self.index(logits, noise))
 
     def sample(self, logits: th.Tensor) -> th.Tensor:

@@ -58,7 +58,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param policy_delay: critic updates per actor (and target) update
     :param target_policy_noise: standard deviation of the target smoothing noise, in the scaled action space [-1, 1]
         (discrete actions: the scale of Gumbel noise on the target logits, see :meth:`_target_actions`)
-    :param target_noise_clip: the smoothing noise is clipped to [-clip, clip]
+    :param target_noise_clip: the smoothing noise is clipped to [-clip, clip], for Box and discrete actions alike
+        (0: no smoothing noise; ``math.inf``: no clip)
     :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)
     :param stats_window_size: number of episodes that the rollout statistics average over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
