@@ -44,12 +44,13 @@ class AgentGRU(nn.Module):
         """
         groups, batch, seq_len, _ = x.shape
         keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1)
-        weight = self.hidden_gates.to(_compute_dtype(x))  # cast once under autocast
+        dtype = _compute_dtype(x)
+        weight, bias = self.hidden_gates.to(dtype), self.hidden_bias.to(dtype)  # cast once under autocast
         size = self.hidden_size
         h = x.new_zeros(groups, batch, size)
         for t, step in enumerate(x.unbind(dim=2)):
             inputs = self.input_gates(step)  # (groups, batch, 3 * hidden)
-            hidden = th.baddbmm(self.hidden_bias.to(weight.dtype), h.to(weight.dtype), weight)
+            hidden = th.baddbmm(bias, h.to(dtype), weight)
             reset, update = th.sigmoid(inputs[..., : 2 * size] + hidden[..., : 2 * size]).chunk(2, dim=-1)
             new = th.tanh(inputs[..., 2 * size :] + reset * hidden[..., 2 * size :])
             h = ((1.0 - update) * new + update * h) * keep[t]

@@ -231,12 +231,13 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         :return: every agent's action from its current policy, as the critics read them (the actor losses'), and
             the actor-output penalty, summed over the agents (None when ``action_reg_coef`` is 0)
         """
-        if self.action_reg_coef == 0:
-            with self._autocast("actor"):
-                actions, penalty = self.policy.train_actions(*data.actor_inputs), None
-        else:
-            with self._autocast("actor"):
+        penalty = None
+        with self._autocast("actor"):
+            if self.action_reg_coef == 0:
+                actions = self.policy.train_actions(*data.actor_inputs)
+            else:
                 actions, pre_squash = self.policy.train_actions_and_pre_squash(*data.actor_inputs)
+        if self.action_reg_coef != 0:
             penalty = self.policy.pre_squash_penalty(pre_squash, self.action_reg_coef)
             self._update_values["action_reg_loss"] = penalty.detach()
         self._update_values["policy_actions"] = actions.detach()
