@@ -15,6 +15,10 @@ PLOTS = ["matplotlib", "pandas", "seaborn", "scipy", "pytablewriter"]
 # The study engine: rliable for the statistics (its repository is archived: pinned; its arch<8 fails to import
 # with pandas 3) and submitit for the Slurm executor
 STUDY = ["rliable==1.2.0", "pandas<3", "submitit>=1.5,<2", *ZOO, "matplotlib"]
+# The documentation site; its API reference imports every module, the zoo's and the study engine's included
+DOCS = ["sphinx>=8,<10", "myst-parser>=4", "sphinx-rtd-theme>=3", *STUDY]
+# CI's packaging checks: build the sdist and the wheel, check their metadata
+PACKAGING = ["build", "twine"]
 
 setup(
     name="sb3_marl",
@@ -43,6 +47,8 @@ setup(
         "zoo": ZOO,
         "plots": PLOTS,
         "study": STUDY,
+        "docs": DOCS,
+        "packaging": PACKAGING,
         "extra": ["tensorboard", "tqdm", "rich"],
     },
     description="Multi-agent off-policy continuous-control RL (MADDPG, MADDPG-L, IDDPG, ...) "
@@ -50,5 +56,16 @@ setup(
     long_description=long_description,
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
+    keywords="reinforcement-learning multi-agent marl maddpg facmac pettingzoo stable-baselines3 pytorch",
+    classifiers=[
+        "Development Status :: 3 - Alpha",
+        "Intended Audience :: Science/Research",
+        "Operating System :: OS Independent",
+        "Programming Language :: Python :: 3",
+        "Programming Language :: Python :: 3.10",
+        "Programming Language :: Python :: 3.11",
+        "Programming Language :: Python :: 3.12",
+        "Topic :: Scientific/Engineering :: Artificial Intelligence",
+    ],
     version=__version__,
 )

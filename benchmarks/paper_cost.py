@@ -6,8 +6,8 @@ shipped hyperparameter entry, through the rl-zoo experiment manager), then three
 - ``warm-up steps/s``: the first ``learning_starts`` (100,000) steps act at random and do not update;
 - ``train steps/s``: afterwards one update per env step at the entry's batch size; for FACMAC's staged schedule
   (``mixer_start``, Fig. 6) the rate of each stage, the first without the mixer;
-- ``eval steps/s``: deterministic evaluation episodes (the README's runs evaluate every 1,000 steps over 10
-  episodes, i.e. 2,000,000 more env steps over a run).
+- ``eval steps/s``: deterministic evaluation episodes (the figure runs of docs/guide/studies.md evaluate every
+  1,000 steps over 10 episodes, i.e. 2,000,000 more env steps over a run).
 
 Each rate is the median of ``--repeats`` timed chunks of about ``--chunk-seconds``. A run's cost is
 ``1e5 / warm-up + 1.9e6 / train`` (train only; a staged run splits the 1.9e6 at ``mixer_start``) plus

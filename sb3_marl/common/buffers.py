@@ -38,7 +38,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
     (``n_copies * n_agents``), as everywhere in SB3.
 
     Time-limit truncations are not terminal (``TimeLimit.truncated`` in the infos), as in SB3's
-    ``ReplayBuffer`` with ``handle_timeout_termination=True``. Samples are drawn from :attr:`rng` (the algorithm
+    ``ReplayBuffer`` with ``handle_timeout_termination=True``. Samples are drawn from ``rng`` (the algorithm
     sets it to the model's generator).
 
     With ``device_storage`` the arrays are torch tensors on ``device`` and samples are gathered there by torch
@@ -187,7 +187,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
                 setattr(self, name, array)
 
     def place_storage(self) -> None:
-        """Put the arrays where ``device_storage`` and :attr:`device` say (after a load, or a change of device)."""
+        """Put the arrays where ``device_storage`` and ``device`` say (after a load, or a change of device)."""
         for name in self.array_names:
             array = getattr(self, name)
             if name == "episode_starts":  # bookkeeping read by numpy (window masks): never moved
@@ -338,7 +338,7 @@ class MultiAgentReplayBuffer(ReplayBuffer):
     # (ignore: returns joint samples, not SB3's ReplayBufferSamples)
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> MultiAgentReplayBufferSamples:  # type: ignore[override]
         """
-        A minibatch of joint transitions, drawn uniformly (with replacement) from :attr:`rng`.
+        A minibatch of joint transitions, drawn uniformly (with replacement) from ``rng``.
 
         :param batch_size: number of transitions (at least 1)
         :param env: must be None: the multi-agent VecEnv is not normalized (SB3 passes its ``VecNormalize`` here)

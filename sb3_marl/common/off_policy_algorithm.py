@@ -142,7 +142,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param seq_len: window length of sequence policies (``common/actor_kinds.py``: "LstmPolicy", "GruPolicy",
         "AttentionPolicy", "TransformerPolicy"; default 5); not used by "MlpPolicy"
     :param precision: ``"fp32"``; ``"bf16"``: the update's matrix products in bfloat16 (autocast, on CPU and CUDA)
-        in the networks where that pays, on hardware that computes bfloat16 natively (see :attr:`bf16_networks`):
+        in the networks where that pays, on hardware that computes bfloat16 natively (see ``bf16_networks``):
         the critics that read at least ``BF16_MIN_CRITIC_INPUT`` (400) input features, as the joint critics do at 9
         agents, and the LSTM actor at ``seq_len`` 20 or more; elsewhere fp32. Or a dict naming each network's, e.g.
         ``{"actor": "bf16", "critic": "fp32"}`` (a network not named: fp32), which applies as given. Weights,
@@ -495,7 +495,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def _autocast(self, network: str) -> th.autocast:
         """
-        The context of a network's forward passes in the update: bfloat16 products where :attr:`bf16_networks` has
+        The context of a network's forward passes in the update: bfloat16 products where ``bf16_networks`` has
         it, else fp32 (also inside another network's bfloat16 context: the contexts nest).
 
         :param network: ``"actor"`` or ``"critic"``

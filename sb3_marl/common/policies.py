@@ -34,7 +34,7 @@ class AgentNetwork(nn.Module):
 
 class AgentActor(AgentNetwork):
     """
-    The base of the actors: the last layer's output (:meth:`pre_squash`, which subclasses define) through the
+    The base of the actors: the last layer's output (``pre_squash``, which subclasses define) through the
     action head (``tanh`` of Box actions, the masked logits of discrete ones).
     """
 
@@ -219,7 +219,7 @@ class MultiAgentPolicy(BasePolicy):
     """
     The actors and critics (and their targets) of all agents, as TD3's policy holds them for one agent.
 
-    Subclasses build other actors or critics by overriding :meth:`_make_actor` / :meth:`_make_critic`, which read
+    Subclasses build other actors or critics by overriding ``_make_actor`` / ``_make_critic``, which read
     their own settings from ``actor_kwargs`` / ``critic_kwargs`` (set by this constructor before it builds them).
 
     :param observation_space: the VecEnv's (padded) observation space

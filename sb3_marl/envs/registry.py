@@ -52,7 +52,7 @@ def make_scenario(name: str, **overrides: Any) -> ArenaParallelEnv:
     """
     Build a scenario's ``ParallelEnv`` by name (also reachable as ``make_env(name, ...)``).
 
-    :param name: one of :data:`SCENARIOS` (e.g. ``"spread-6a"``)
+    :param name: one of the paper's scenario names (e.g. ``"spread-6a"``)
     :param overrides: constructor arguments replacing the scenario's defaults (e.g. ``max_cycles=50``,
         ``render_mode="rgb_array"``, ``prey_policy="escape"``); see the env classes in
         :mod:`sb3_marl.envs.scenarios` for the arguments of each.  The number of agents is fixed by the name

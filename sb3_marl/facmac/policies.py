@@ -21,8 +21,9 @@ def _per_sample_product(a: th.Tensor, b: th.Tensor) -> th.Tensor:
 
 class MixingNetwork(nn.Module):
     """
-    The mixer g_psi(s, Q_1..Q_n) of FACMAC (Peng et al., 2021), with weights produced by hypernetworks on the
-    global state, as in QMIX: ``Q_tot = w2(s) . elu(W1(s) Q + b1(s)) + V(s)``.
+    The mixer g_psi(s, Q_1..Q_n) of FACMAC (Peng et al., 2021), its weights produced by hypernetworks on the state.
+
+    As in QMIX: ``Q_tot = w2(s) · elu(W1(s) Q + b1(s)) + V(s)``.
 
     :param n_agents: number of agents
     :param state_dim: size of the global state
@@ -159,8 +160,9 @@ class FactoredCritic(AgentNetwork):
 
 class FACMACPolicy(MultiAgentPolicy):
     """
-    FACMAC's actors and factored critic (see :class:`~sb3_marl.common.policies.MultiAgentPolicy` for the other
-    parameters).
+    FACMAC's actors and factored critic.
+
+    :class:`~sb3_marl.common.policies.MultiAgentPolicy` describes the other parameters.
 
     :param mixer: ``"nonmonotonic"`` (default), ``"monotonic"`` or ``"vdn"``
     :param mixing_embed_dim: width of the mixing layer

@@ -57,7 +57,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     :param n_critics: Q-functions per agent (the TD target takes their minimum)
     :param policy_delay: critic updates per actor (and target) update
     :param target_policy_noise: standard deviation of the target smoothing noise, in the scaled action space [-1, 1]
-        (discrete actions: the scale of Gumbel noise on the target logits, see :meth:`_target_actions`)
+        (discrete actions: the scale of Gumbel noise on the target logits)
     :param target_noise_clip: the smoothing noise is clipped to [-clip, clip], for Box and discrete actions alike
         (0: no smoothing noise; ``math.inf``: no clip)
     :param policy_kwargs: extra arguments of the policy (``net_arch``, ``activation_fn``, ...)

@@ -1,6 +1,6 @@
 """Studies: the paper's comparisons as grids of rl-zoo runs, run locally, with statistics and a verdict per claim.
 
-``python -m sb3_marl.study {run,status,report} STUDY`` (see :mod:`sb3_marl.study.__main__`). Needs the ``study``
+``python -m sb3_marl.study {run,status,report} STUDY`` (see ``python -m sb3_marl.study --help``). Needs the ``study``
 extra (``rliable``).
 """
 

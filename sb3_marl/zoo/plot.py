@@ -51,6 +51,7 @@ def plot_curves(results_path: str, output: str, title: str | None = None) -> lis
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Parse the command line (``argv``, default ``sys.argv``) and save the figure it asks for."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", help="the .pkl written by rl_zoo3's all_plots -o")
     parser.add_argument("-o", "--output", required=True, help="image file to write (.png, .svg, .pdf)")

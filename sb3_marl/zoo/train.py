@@ -72,7 +72,7 @@ def _run_options(argv: list[str]) -> tuple[type[MultiAgentExperimentManager], li
     if not any(arg == "--num-threads" or arg.startswith("--num-threads=") for arg in rest):
         # One torch thread per run: the update's small matrix products gain little from more, and two runs side by
         # side on two cores, each with torch's default of one thread per core, trained many times slower from
-        # oversubscription (measured: README, "Training with the rl-zoo").
+        # oversubscription (measured: docs/guide/zoo.md).
         rest = [*rest, "--num-threads", "1"]
     return with_run_options(options.resume, options.checkpoint_freq, options.checkpoint_keep), rest
 

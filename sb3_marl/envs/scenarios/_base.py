@@ -130,7 +130,7 @@ class ArenaScenario(BaseScenario):
     view_range: float = 1.2
 
     def reward(self, agent: Agent, world: ArenaWorld) -> float:
-        """The reward of ``agent``; for a team reward that is :meth:`global_reward`."""
+        """The reward of ``agent``; for a team reward that is ``global_reward``."""
         return self.global_reward(world)
 
     @staticmethod
