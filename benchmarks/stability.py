@@ -76,7 +76,7 @@ class Probe:
         self.rng = np.random.default_rng(0)
 
     def greedy_return(self) -> float:
-        env = make_vec_env(self.env, n_envs=1, seed=EVAL_SEED, env_kwargs=self.env_kwargs)
+        env = make_vec_env(self.env, n_copies=1, seed=EVAL_SEED, env_kwargs=self.env_kwargs)
         mean, _ = evaluate_policy(self.model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
         return float(mean)
 
@@ -96,7 +96,7 @@ class Probe:
         obs = self.replay_observations()
         with th.no_grad():
             actions = policy.actor(obs)
-        mask = policy.action_head.action_mask
+        mask = policy.action_head.width_mask
         values["saturation"] = float(((actions.abs() >= 0.95) * mask).sum() / (mask.sum() * actions.shape[1]))
         if isinstance(self.model, FACMAC):
             actions = actions.clone().requires_grad_(True)
@@ -123,7 +123,7 @@ def run_case(case: str, seed: int) -> dict[str, Any]:
     params = entry(algo, env, conf, change)
     env_kwargs = params.pop("env_kwargs", {})
     th.set_num_threads(1)
-    model = ALGOS[algo]("MlpPolicy", make_vec_env(env, n_envs=1, seed=seed, env_kwargs=env_kwargs), seed=seed, **params)
+    model = ALGOS[algo]("MlpPolicy", make_vec_env(env, n_copies=1, seed=seed, env_kwargs=env_kwargs), seed=seed, **params)
     probe = Probe(model, env, env_kwargs)
     checks = [{"step": 0, **probe.measure()}]
     start = time.perf_counter()

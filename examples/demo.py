@@ -24,8 +24,8 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(1)
 
-    env = make_vec_env(spread, n_envs=1, seed=args.seed)
-    eval_env = make_vec_env(spread, n_envs=1)
+    env = make_vec_env(spread, n_copies=1, seed=args.seed)
+    eval_env = make_vec_env(spread, n_copies=1)
     model = MADDPG(
         "MlpPolicy",
         env,

@@ -36,7 +36,7 @@ CONFIGS = {
 def build(config: str, n_copies: int):
     """The run's model, as every process of the test builds it."""
     algo, policy, env_fn, kwargs = CONFIGS[config]
-    return algo(policy, make_vec_env(env_fn, n_envs=n_copies, seed=0), seed=0, **{**TINY, **kwargs})
+    return algo(policy, make_vec_env(env_fn, n_copies=n_copies, seed=0), seed=0, **{**TINY, **kwargs})
 
 
 class KillAt(BaseCallback):

@@ -33,7 +33,7 @@ def test_common_imports_no_scenario_and_no_mpe2():
 @pytest.mark.parametrize("algo", [*ALGOS, FACMAC])
 def test_policy_save_load(tmp_path, algo, policy):
     # SB3's test_save_load_policy: the policy alone saves and loads, and predicts the same actions.
-    env = make_vec_env(team_spread, n_envs=2, seed=0)
+    env = make_vec_env(team_spread, n_copies=2, seed=0)
     model = algo(policy, env, seed=0, **tiny(policy)).learn(60)
     obs = env.reset()
     expected, _ = model.predict(obs, deterministic=True)
@@ -59,12 +59,12 @@ def test_policy_save_load(tmp_path, algo, policy):
 @pytest.mark.parametrize("policy", ["MlpPolicy", "LstmPolicy"])
 @pytest.mark.parametrize("n_copies", [1, 3])
 def test_set_env_with_another_number_of_copies(policy, n_copies):
-    model = MADDPG(policy, make_vec_env(spread, n_envs=2, seed=0), seed=0, **tiny(policy)).learn(120)
+    model = MADDPG(policy, make_vec_env(spread, n_copies=2, seed=0), seed=0, **tiny(policy)).learn(120)
     buffer = model.replay_buffer
     stored = {name: getattr(buffer, name)[: buffer.pos].swapaxes(0, 1).reshape(-1, *getattr(buffer, name).shape[2:])
               for name in buffer.array_names}
     with pytest.warns(UserWarning, match="dropped") if 120 % n_copies else _no_warning():
-        model.set_env(make_vec_env(spread, n_envs=n_copies, seed=1))
+        model.set_env(make_vec_env(spread, n_copies=n_copies, seed=1))
     assert model.n_copies == n_copies and model.n_slots == 3 * n_copies and buffer.n_copies == n_copies
     # Every stored transition is still there (but the oldest that an even split drops), in each copy's order.
     kept = buffer.size() * n_copies
@@ -97,11 +97,11 @@ class _no_warning:
 
 
 def test_copies_of_one_env_object_differ_without_a_seed():
-    env = make_vec_env(make_env("spread-3a"), n_envs=2)
+    env = make_vec_env(make_env("spread-3a"), n_copies=2)
     obs = env.reset().reshape(2, 3, -1)
     assert not np.array_equal(obs[0], obs[1])
     # with a seed, the copies are seeded seed, seed + 1: reproducible and still different
-    first, second = (make_vec_env(make_env("spread-3a"), n_envs=2, seed=4).reset() for _ in range(2))
+    first, second = (make_vec_env(make_env("spread-3a"), n_copies=2, seed=4).reset() for _ in range(2))
     np.testing.assert_array_equal(first, second)
     assert not np.array_equal(first.reshape(2, 3, -1)[0], first.reshape(2, 3, -1)[1])
 
@@ -151,7 +151,7 @@ def test_predict_is_deterministic_either_way():
 @pytest.mark.parametrize("team_reward", ["sum", "mean"])
 def test_facmac_builds_the_team_reward(team_reward):
     # mpe2 spread with local_ratio 0.5 gives each agent its own collision penalty
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     rewards = []
 
     def record(_locals, _globals):
@@ -196,7 +196,7 @@ def test_env_is_wrapped_tells_the_truth():
     from pettingzoo.utils.wrappers import BaseParallelWrapper
     from stable_baselines3.common.monitor import Monitor
 
-    env = make_vec_env(lambda: BaseParallelWrapper(ToyEnv()), n_envs=2)
+    env = make_vec_env(lambda: BaseParallelWrapper(ToyEnv()), n_copies=2)
     assert env.env_is_wrapped(Monitor) == [False] * 4
     assert env.env_is_wrapped(BaseParallelWrapper) == [True] * 4
     assert make_vec_env(tag).env_is_wrapped(BaseParallelWrapper, indices=[0]) == [False]
@@ -279,3 +279,22 @@ def test_the_architecture_page_lists_every_module():
             listed.add(path)
     modules = {str(path.relative_to(root)) for path in root.rglob("*.py")}
     assert sorted(modules - listed) == [], "modules missing from docs/architecture.md's layout"
+
+
+def test_make_vec_env_n_envs_is_a_deprecated_name_of_n_copies():
+    """``n_envs`` counts the VecEnv's slots everywhere (SB3's buffers, the algorithms); copies are ``n_copies``."""
+    with pytest.warns(DeprecationWarning, match="n_copies"):
+        env = make_vec_env(spread, n_envs=2)
+    assert env.n_copies == 2 and env.num_envs == 2 * 3
+
+
+def test_the_two_action_masks_have_a_name_each():
+    """The env's action entries (``entry_mask``) and the critics' ``act_width`` (``width_mask``); the old name warns."""
+    model = MADDPG("MlpPolicy", tag(), **TINY)
+    layout = model.agent_layout
+    assert model.policy.entry_mask.shape == (layout.n_agents, layout.max_act_dim)
+    assert model.policy.action_head.width_mask.shape == (layout.n_agents, 1, layout.act_width)
+    with pytest.warns(DeprecationWarning, match="entry_mask"):
+        np.testing.assert_array_equal(model.policy.action_mask, model.policy.entry_mask)
+    with pytest.warns(DeprecationWarning, match="width_mask"):
+        np.testing.assert_array_equal(layout.action_mask(), layout.width_mask())

@@ -32,7 +32,7 @@ class RecordingVecEnv(MultiAgentVecEnv):
 
 
 def test_slots_follow_supersuit_order():
-    ours = make_vec_env(tag, n_envs=2, seed=7)
+    ours = make_vec_env(tag, n_copies=2, seed=7)
     theirs = ss.concat_vec_envs_v1(
         ss.pettingzoo_env_to_vec_env_v1(ss.pad_observations_v0(tag())), 2, base_class="stable_baselines3"
     )
@@ -48,7 +48,7 @@ def test_slots_follow_supersuit_order():
 
 @pytest.mark.parametrize("terminate_at,truncated", [(None, True), (3, False)])
 def test_truncation_is_not_termination(terminate_at, truncated):
-    env = make_vec_env(lambda: ToyEnv(max_steps=5, terminate_at=terminate_at), n_envs=2, seed=0)
+    env = make_vec_env(lambda: ToyEnv(max_steps=5, terminate_at=terminate_at), n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, learning_starts=1000, **{k: v for k, v in TINY.items() if k != "learning_starts"})
     model.learn(20)
     buf = model.replay_buffer
@@ -89,7 +89,7 @@ def test_padding_of_heterogeneous_agents():
 
 
 def test_buffer_wraps():
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, buffer_size=40, **TINY).learn(100)
     buf = model.replay_buffer
     assert buf.buffer_size == 20 and buf.full and buf.size() == 20
@@ -172,7 +172,7 @@ def _fill(buffer, env, rng, n_steps):
 def test_device_storage_samples_as_numpy_storage(tmp_path, sequence, env_fn):
     """Tensors on the device (here the CPU) and numpy arrays: the same samples, through wrap-around, a re-layout of
     the copies and a checkpoint of the filled rows."""
-    env = make_vec_env(env_fn, n_envs=2)
+    env = make_vec_env(env_fn, n_copies=2)
     kind = SequenceReplayBuffer if sequence else MultiAgentReplayBuffer
     extra = {"seq_len": 4} if sequence else {}
     buffers = [

@@ -61,7 +61,7 @@ def test_killed_run_resumes_bit_identical(tmp_path, config, n_copies):
     resumed.learn(TOTAL - resumed.num_timesteps, reset_num_timesteps=False,
                   callback=TrainingCheckpointCallback(SAVE_FREQ, str(folder)))
     assert_same_run(uninterrupted, resumed)
-    obs = make_vec_env(spread, n_envs=n_copies, seed=3).reset()
+    obs = make_vec_env(spread, n_copies=n_copies, seed=3).reset()
     np.testing.assert_array_equal(resumed.predict(obs)[0], uninterrupted.predict(obs)[0])
 
 
@@ -93,16 +93,16 @@ def test_keeps_the_last_k_and_grows_with_the_filled_buffer(tmp_path):
 
 
 def test_resume_on_a_given_env_and_refusals(tmp_path):
-    model = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), seed=0, **TINY).learn(120)
+    model = MADDPG("MlpPolicy", make_vec_env(spread, n_copies=2, seed=0), seed=0, **TINY).learn(120)
     path = model.save_checkpoint(tmp_path / "run")
     assert path.endswith(".ckpt")
     # On a new VecEnv of the same agents and copies: its copies are replaced by the saved ones.
-    env = make_vec_env(spread, n_envs=2, seed=42)
+    env = make_vec_env(spread, n_copies=2, seed=42)
     resumed = MADDPG.load_checkpoint(path, env=env)
     assert resumed.env is env
     np.testing.assert_array_equal(env.get_state(), model.env.get_state())
     with pytest.raises(ValueError, match="2 copies.*this VecEnv has 3 copies"):
-        MADDPG.load_checkpoint(path, env=make_vec_env(spread, n_envs=3))
+        MADDPG.load_checkpoint(path, env=make_vec_env(spread, n_copies=3))
     from sb3_marl import FACMAC
 
     with pytest.raises(TypeError, match="checkpoint of MADDPG; load it with MADDPG.load_checkpoint"):

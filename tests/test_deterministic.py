@@ -6,7 +6,7 @@ from sb3_marl.envs import make_vec_env
 
 
 def _train(algo, env_fn, seed, n_envs):
-    model = algo("MlpPolicy", make_vec_env(env_fn, n_envs=n_envs), seed=seed, **TINY)
+    model = algo("MlpPolicy", make_vec_env(env_fn, n_copies=n_envs), seed=seed, **TINY)
     model.learn(200)
     return [p.detach().numpy().copy() for p in model.policy.parameters()]
 

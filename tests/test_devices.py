@@ -43,7 +43,7 @@ def test_explicit_cpu_device(algo, policy, env_fn):
 
 
 def test_move_to_cpu_keeps_predictions(tmp_path):
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, device="auto", seed=0, **TINY).learn(100)
     obs = env.reset()
     expected, _ = model.predict(obs)

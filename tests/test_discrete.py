@@ -30,7 +30,7 @@ def test_layout_of_discrete_actions():
     assert lay.discrete and lay.act_nvec == ((3, 4), (2,), (3,)) and lay.act_scalar == (False, False, True)
     assert lay.max_act_dim == 2 and lay.n_choices == 4 and lay.act_width == 8
     expected_mask = [[1, 1, 1, 0, 1, 1, 1, 1], [1, 1, 0, 0, 0, 0, 0, 0], [1, 1, 1, 0, 0, 0, 0, 0]]
-    np.testing.assert_array_equal(lay.action_mask(), expected_mask)
+    np.testing.assert_array_equal(lay.width_mask(), expected_mask)
     assert lay.act_low[2] == (-1.0,) and lay.act_high[2] == (1.0,)
     assert "discrete actions [[3, 4], [2], [3]]" in lay.describe()
     # The VecEnv's space holds every agent's action: per sub-action, from the smallest start to the largest action
@@ -54,7 +54,7 @@ def test_straight_through_backward_equals_relaxed_softmax():
         (grad_st,) = th.autograd.grad((hard * weights).sum(), logits)
         # Backward: the relaxed sample's gradient.
         blocks = (logits + gumbel).view(lay.n_agents, 6, lay.max_act_dim, lay.n_choices) / temperature
-        relaxed = th.softmax(blocks, dim=-1).flatten(-2) * head.action_mask
+        relaxed = th.softmax(blocks, dim=-1).flatten(-2) * head.width_mask
         (grad_soft,) = th.autograd.grad((relaxed * weights).sum(), logits)
         th.testing.assert_close(grad_st, grad_soft, rtol=0, atol=0)
         assert grad_st.abs().sum() > 0
@@ -68,7 +68,7 @@ def test_greedy_and_smoothed_targets():
     expected = head.one_hot(logits.view(lay.n_agents, 500, 2, 4).argmax(-1) * head.sub_mask.long())
     th.testing.assert_close(greedy, expected)
     smoothed = head.greedy(logits, noise_scale=1.0, noise_clip=0.5)
-    assert (smoothed * (1 - head.action_mask)).abs().sum() == 0  # never a padded choice
+    assert (smoothed * (1 - head.width_mask)).abs().sum() == 0  # never a padded choice
     assert 0 < (smoothed != greedy).any(-1).float().mean() < 1  # the clipped noise changes some choices only
     # a clip of 0 means no noise, as for Box actions (it meant "no clip" before)
     th.testing.assert_close(head.greedy(logits, noise_scale=1.0, noise_clip=0.0), greedy)
@@ -99,7 +99,7 @@ def test_env_gets_actions_in_its_spaces():
 
 
 def test_predict_shapes_and_sampling():
-    env = make_vec_env(mixed_sizes_env, n_envs=2, seed=0)
+    env = make_vec_env(mixed_sizes_env, n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, **TINY)
     obs = env.reset()
     actions, _ = model.predict(obs, deterministic=True)
@@ -146,7 +146,7 @@ def test_facmac_discrete(policy, algo_kwargs, tmp_path):
 
 @pytest.mark.parametrize("policy", POLICIES)
 def test_sequence_and_matd3_with_multidiscrete(policy, tmp_path):
-    env = make_vec_env(mixed_sizes_env, n_envs=2, seed=0)
+    env = make_vec_env(mixed_sizes_env, n_copies=2, seed=0)
     tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
     model = MATD3(policy, env, seed=0, **tiny)
     model.learn(150)

@@ -83,7 +83,7 @@ def test_mismatched_agents_same_spaces(tmp_path):
         MADDPG.load(tmp_path / "model", env=ToyEnv(n_agents=3))
     model = MADDPG.load(tmp_path / "model", env=ToyEnv(n_agents=2))
     with pytest.raises(ValueError, match="3 agents.*built for 2 agents"):
-        model.set_env(make_vec_env(lambda: ToyEnv(n_agents=3), n_envs=1))
+        model.set_env(make_vec_env(lambda: ToyEnv(n_agents=3), n_copies=1))
 
 
 def test_mismatched_spaces_at_set_env():
@@ -110,7 +110,7 @@ def test_bad_hyperparameters(kwargs, match):
     [(0, 1, "at least one step or episode, got 0"), ((1, "episode"), 2, "in episodes needs one env copy.*has 2")],
 )
 def test_train_freq_that_sb3_refuses(train_freq, n_envs, match):
-    model = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=n_envs), train_freq=train_freq, **TINY)
+    model = MADDPG("MlpPolicy", make_vec_env(spread, n_copies=n_envs), train_freq=train_freq, **TINY)
     with pytest.raises(ValueError, match=match):
         model.learn(50)
 
@@ -189,13 +189,13 @@ def test_multiwalker_with_walkers_that_fall_trains():
 
 
 def test_load_replay_buffer_refuses_what_does_not_fit(tmp_path):
-    source = MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), seed=0, **TINY).learn(60)
+    source = MADDPG("MlpPolicy", make_vec_env(spread, n_copies=2, seed=0), seed=0, **TINY).learn(60)
     source.save_replay_buffer(tmp_path / "buffer")
     for other, match in [
-        (MADDPG("MlpPolicy", make_vec_env(spread, n_envs=1), **TINY), "holds 2 env copies, this model's env has 1"),
-        (MADDPG("MlpPolicy", make_vec_env(tag, n_envs=2), **TINY), "it holds 3 agents.*this model has 4 agents"),
-        (MADDPG("LstmPolicy", make_vec_env(spread, n_envs=2), seq_len=3, **TINY), "SequenceReplayBuffer"),
-        (MADDPG_L("MlpPolicy", make_vec_env(spread, n_envs=2), **TINY), "filled by MADDPG, this model is MADDPG_L"),
+        (MADDPG("MlpPolicy", make_vec_env(spread, n_copies=1), **TINY), "holds 2 env copies, this model's env has 1"),
+        (MADDPG("MlpPolicy", make_vec_env(tag, n_copies=2), **TINY), "it holds 3 agents.*this model has 4 agents"),
+        (MADDPG("LstmPolicy", make_vec_env(spread, n_copies=2), seq_len=3, **TINY), "SequenceReplayBuffer"),
+        (MADDPG_L("MlpPolicy", make_vec_env(spread, n_copies=2), **TINY), "filled by MADDPG, this model is MADDPG_L"),
     ]:
         buffer = other.replay_buffer
         with pytest.raises(ValueError, match=match):

@@ -12,7 +12,7 @@ TEAM_ENVS = ["predator-prey", "spread-3a", "spread-6a", "spread-9a", "tunnel"]
 
 @pytest.mark.parametrize("n_envs", [1, 2])
 def test_facmac_runs_on_mpe2_spread(n_envs):
-    model = FACMAC("MlpPolicy", make_vec_env(team_spread, n_envs=n_envs, seed=0), seed=0, **TINY).learn(200)
+    model = FACMAC("MlpPolicy", make_vec_env(team_spread, n_copies=n_envs, seed=0), seed=0, **TINY).learn(200)
     assert model.num_timesteps == 200 and model._n_updates > 0
     assert np.isfinite(model.logger.name_to_value["train/critic_loss"])
 
@@ -20,7 +20,7 @@ def test_facmac_runs_on_mpe2_spread(n_envs):
 @pytest.mark.parametrize("algo", [FACMAC, MATD3])
 @pytest.mark.parametrize("name", TEAM_ENVS)
 def test_run_on_team_scenarios(algo, name):
-    env = make_vec_env(name, n_envs=2, seed=0, env_kwargs={"max_cycles": 25})
+    env = make_vec_env(name, n_copies=2, seed=0, env_kwargs={"max_cycles": 25})
     model = algo("MlpPolicy", env, seed=0, **TINY)
     before = {key: p.detach().clone() for key, p in model.policy.named_parameters()}
     model.learn(200)

@@ -18,7 +18,7 @@ N_COPIES, STEPS = 2, 300
 def uneven_env(team_reward: bool = False):
     return make_vec_env(
         lambda: ToyEnv(act_dims=ACT_DIMS, act_bounds=ACT_BOUNDS, obs_dims=OBS_DIMS, team_reward=team_reward),
-        n_envs=N_COPIES,
+        n_copies=N_COPIES,
         seed=0,
     )
 

@@ -2,10 +2,11 @@
 
 import pytest
 import torch as th
-from conftest import tag
+from conftest import spread, tag
 from torch import nn
 
-from sb3_marl.common.policies import MultiAgentCritic
+from sb3_marl import MADDPG
+from sb3_marl.common.policies import MultiAgentCritic, MultiAgentPolicy
 from sb3_marl.envs import make_vec_env
 
 
@@ -66,3 +67,76 @@ def test_critic_matches_per_agent_loop(mode, n_critics):
         replaced = th.cat([actions[:agent], policy_actions[agent : agent + 1], actions[agent + 1 :]])
         expected = th.autograd.grad(_naive_q(critic, layout, obs, state, replaced, agent, agent).sum(), policy_actions)[0]
         th.testing.assert_close(grad[agent], expected[agent])
+
+
+class _BatchNormReLU(nn.Module):
+    """A user's activation: batch norm over the features (every agent's rows together), then ReLU."""
+
+    def __init__(self, width: int):
+        super().__init__()
+        self.norm = nn.BatchNorm1d(width)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return th.relu(self.norm(x.reshape(-1, x.shape[-1])).view_as(x))
+
+
+class _UserLayersPolicy(MultiAgentPolicy):
+    """A user's subclass: batch norm in the MLP actors, dropout in the critics."""
+
+    def _make_actor(self, net_arch):
+        actor = super()._make_actor(net_arch)
+        actor.mlp.activation = _BatchNormReLU(net_arch[-1])
+        return actor
+
+    def _make_critic(self, net_arch):
+        critic = super()._make_critic(net_arch)
+        critic.activation = nn.Sequential(nn.Dropout(0.5), nn.ReLU())
+        return critic
+
+
+def _user_layers(network: nn.Module) -> list[nn.Module]:
+    return [m for m in network.modules() if isinstance(m, nn.Dropout | nn.BatchNorm1d)]
+
+
+def test_set_training_mode_switches_a_users_dropout_and_batch_norm():
+    kwargs = {"learning_starts": 50, "batch_size": 32, "seed": 0, "policy_kwargs": {"net_arch": [16, 16]}}
+    model = MADDPG(_UserLayersPolicy, spread(), **kwargs)
+    policy = model.policy
+    online = _user_layers(policy.actor) + _user_layers(policy.critic)
+    assert len(online) == 2
+    model.learn(150)
+    data = model.replay_buffer.sample(32)
+    batch_norm = policy.actor.mlp.activation.norm
+
+    policy.set_training_mode(False)
+    assert not policy.training and not policy.actor.training and not policy.critic.training
+    assert all(not m.training for m in online)
+    stats = batch_norm.running_mean.clone()
+    q = policy.critic(data.observations, data.states, data.actions)
+    assert th.equal(q, policy.critic(data.observations, data.states, data.actions))  # dropout off
+    policy.actor(data.observations)
+    assert th.equal(batch_norm.running_mean, stats)  # evaluation normalises with the running statistics
+
+    policy.set_training_mode(True)
+    assert policy.training and all(m.training for m in online)
+    assert not th.equal(q, policy.critic(data.observations, data.states, data.actions))  # dropout on
+    policy.actor(data.observations)
+    assert not th.equal(batch_norm.running_mean, stats)
+
+    # The targets stay in evaluation mode, with the online networks' running statistics (as TD3's)
+    assert all(not m.training for m in _user_layers(policy.actor_target) + _user_layers(policy.critic_target))
+    model.train(gradient_steps=1, batch_size=32)
+    assert th.equal(policy.actor_target.mlp.activation.norm.running_mean, batch_norm.running_mean)
+
+
+@pytest.mark.parametrize("policy, kwargs, n_switched", [
+    ("MlpPolicy", {}, 0),
+    ("LstmPolicy", {}, 0),
+    ("TransformerPolicy", {"dropout": 0.0}, 0),
+    ("TransformerPolicy", {"dropout": 0.1, "n_layers": 2}, 2),
+])
+def test_only_the_modules_that_read_the_mode_are_switched(policy, kwargs, n_switched):
+    """The default networks compute the same in both modes: set_training_mode switches their flags and nothing else."""
+    model = MADDPG(policy, spread(), seq_len=3 if policy != "MlpPolicy" else None, policy_kwargs={"net_arch": [16], **kwargs})
+    switched = model.policy._mode_modules
+    assert switched[:2] == [model.policy.actor, model.policy.critic] and len(switched) == 2 + n_switched

@@ -22,7 +22,7 @@ def _model(algo, policy, precision, **kwargs):
     extra = {"seq_len": 3} if policy != "MlpPolicy" else {}
     settings = SMALL if policy != "MlpPolicy" else TINY
     settings = {**settings, **kwargs}
-    return algo(policy, make_vec_env(env_fn, n_envs=2, seed=0), seed=0, precision=precision, **extra, **settings)
+    return algo(policy, make_vec_env(env_fn, n_copies=2, seed=0), seed=0, precision=precision, **extra, **settings)
 
 
 @pytest.mark.parametrize("algo", [MADDPG, MADDPG_L, IDDPG, MATD3, FACMAC])

@@ -24,7 +24,7 @@ def test_predict_on_parallel_env_dicts(algo):
 
 
 def test_predict_accepts_copy_major_arrays():
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, **TINY)
     obs = env.reset()
     flat, _ = model.predict(obs)

@@ -17,7 +17,7 @@ from sb3_marl.envs.registry import SCENARIOS
 @pytest.mark.parametrize("env_fn", [spread, tag, discrete_spread, discrete_tag])
 @pytest.mark.parametrize("n_envs", [1, 2])
 def test_run(algo, env_fn, n_envs):
-    env = make_vec_env(env_fn, n_envs=n_envs, seed=0)
+    env = make_vec_env(env_fn, n_copies=n_envs, seed=0)
     model = algo("MlpPolicy", env, seed=0, **TINY)
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(200)
@@ -64,7 +64,7 @@ def test_env_forms(make):
 
 
 def test_logger_keys_and_callbacks(tmp_path):
-    env = make_vec_env(spread, n_envs=1, seed=0)
+    env = make_vec_env(spread, n_copies=1, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, tensorboard_log=str(tmp_path / "tb"), **TINY)
     eval_cb = MultiAgentEvalCallback(spread(), n_eval_episodes=2, eval_freq=100, log_path=str(tmp_path / "eval"))
     ckpt_cb = CheckpointCallback(save_freq=100, save_path=str(tmp_path / "ckpt"), name_prefix="maddpg")
@@ -100,7 +100,7 @@ def test_plain_eval_callback_is_refused():
 def test_progress_bar_counts_env_steps():
     # learn(progress_bar=True) uses this callback; SB3's own would count the 6 agent slots per step (300).
     bar = EnvStepProgressBarCallback()
-    MADDPG("MlpPolicy", make_vec_env(spread, n_envs=2, seed=0), **TINY).learn(100, callback=bar)
+    MADDPG("MlpPolicy", make_vec_env(spread, n_copies=2, seed=0), **TINY).learn(100, callback=bar)
     assert bar.pbar.n == 100
 
 
@@ -123,7 +123,7 @@ def test_action_noise_and_episode_train_freq():
 
 
 def test_evaluate_policy_counts_each_episode_once():
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, **TINY)
     env.seed(0)
     team, lengths, agents = evaluate_policy(
@@ -141,7 +141,7 @@ def test_evaluate_policy_counts_each_episode_once():
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_run_scenarios(algo, name):
     # The paper's scenarios, by name, with short episodes so that a few hundred steps see several of them.
-    env = make_vec_env(name, n_envs=2, seed=0, env_kwargs={"max_cycles": 25})
+    env = make_vec_env(name, n_copies=2, seed=0, env_kwargs={"max_cycles": 25})
     model = algo("MlpPolicy", env, seed=0, **TINY).learn(200)
     assert model.num_timesteps == 200 and len(model.ep_info_buffer) == 8
     assert env.layout.state_dim == sum(env.layout.obs_dims)

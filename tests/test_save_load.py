@@ -9,7 +9,7 @@ from sb3_marl.envs import make_vec_env
 @pytest.mark.parametrize("algo", ALGOS)
 @pytest.mark.parametrize("env_fn", [spread, tag, discrete_spread, discrete_tag])
 def test_save_load_identical_predictions(tmp_path, algo, env_fn):
-    env = make_vec_env(env_fn, n_envs=2, seed=0)
+    env = make_vec_env(env_fn, n_copies=2, seed=0)
     model = algo("MlpPolicy", env, seed=0, **TINY)
     model.learn(150)
     obs = env.reset()
@@ -42,7 +42,7 @@ def test_get_set_parameters(algo):
 
 def test_replay_buffer_round_trip(tmp_path):
     algo = ALGOS[0]
-    env = make_vec_env(tag, n_envs=2, seed=0)
+    env = make_vec_env(tag, n_copies=2, seed=0)
     model = algo("MlpPolicy", env, seed=0, **TINY).learn(120)
     model.save_replay_buffer(tmp_path / "buffer")
     other = algo("MlpPolicy", env, seed=0, **TINY)

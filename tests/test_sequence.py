@@ -84,7 +84,7 @@ def test_memory_does_not_grow_with_seq_len():
 
 @pytest.mark.parametrize("policy", SEQUENCE_POLICIES)
 def test_predict_step_by_step_equals_batched_windows(policy):
-    env = make_vec_env(spread, n_envs=2, seed=0)
+    env = make_vec_env(spread, n_copies=2, seed=0)
     model = MADDPG(policy, env, seq_len=4, seed=0, **SEQ_TINY).learn(120)
     # Play one episode (and a bit of the next) with predict, one step at a time, keeping the state.
     buf = SequenceReplayBuffer(
@@ -255,7 +255,7 @@ def test_memory_task_needs_the_lstm():
 @pytest.mark.parametrize("policy", SEQUENCE_POLICIES)
 def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
     env_fn = team_spread if algo is FACMAC else spread
-    env = make_vec_env(env_fn, n_envs=2, seed=0)
+    env = make_vec_env(env_fn, n_copies=2, seed=0)
     model = algo(policy, env, seq_len=3, seed=0, **SEQ_TINY).learn(200)
     assert isinstance(model.replay_buffer, SequenceReplayBuffer) and model.replay_buffer.seq_len == 3
     model.save(tmp_path / "model")
@@ -269,7 +269,7 @@ def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
         np.testing.assert_array_equal(a, b)
         obs, _, starts, _ = env.step(a)
     # Same seed, same parameters.
-    again = algo(policy, make_vec_env(env_fn, n_envs=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(200)
+    again = algo(policy, make_vec_env(env_fn, n_copies=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(200)
     for key, value in model.get_parameters()["policy"].items():
         th.testing.assert_close(again.get_parameters()["policy"][key], value, rtol=0, atol=0)
 
@@ -315,4 +315,4 @@ def test_sequence_errors(kwargs, match):
 def test_wrong_state_shape():
     model = MADDPG("LstmPolicy", spread(), seq_len=4, **TINY)
     with pytest.raises(ValueError, match="policy state holds windows"):
-        model.predict(make_vec_env(spread, n_envs=2).reset(), state=(np.zeros((1, 3, 4, 18)), np.zeros((1, 4), bool)))
+        model.predict(make_vec_env(spread, n_copies=2).reset(), state=(np.zeros((1, 3, 4, 18)), np.zeros((1, 4), bool)))

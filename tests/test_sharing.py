@@ -74,7 +74,7 @@ def test_shared_actor_equals_its_network_per_agent():
         one_hot = th.zeros(7, groups.size)
         one_hot[:, groups.position[a]] = 1.0
         x = th.cat([obs[a], one_hot], dim=1)
-        expected = th.tanh(_mlp(x, actor.mlp.layers, groups.group_of[a])) * actor.action_head.action_mask[a]
+        expected = th.tanh(_mlp(x, actor.mlp.layers, groups.group_of[a])) * actor.action_head.width_mask[a]
         th.testing.assert_close(batched[a], expected)
 
 
@@ -84,7 +84,7 @@ def test_shared_critic_equals_its_network_per_agent(critic_input):
     lay, critic = model.agent_layout, model.critic
     batch, groups = 5, model.policy.critic_groups
     obs, state = th.randn(lay.n_agents, batch, lay.max_obs_dim), th.randn(batch, lay.state_dim)
-    actions, policy_actions = th.rand(2, lay.n_agents, batch, lay.act_width) * th.as_tensor(lay.action_mask())[:, None]
+    actions, policy_actions = th.rand(2, lay.n_agents, batch, lay.act_width) * th.as_tensor(lay.width_mask())[:, None]
     q, q_policy = critic(obs, state, actions), critic(obs, state, actions, policy_actions=policy_actions)
     weights = critic.input_layer
     for c in range(2):
@@ -115,7 +115,7 @@ def test_shared_critic_equals_its_network_per_agent(critic_input):
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("env_fn", [tag, discrete_tag])
 def test_run_save_load_with_sharing(algo, mode, env_fn, tmp_path):
-    env = make_vec_env(env_fn, n_envs=2, seed=0)
+    env = make_vec_env(env_fn, n_copies=2, seed=0)
     model = algo("MlpPolicy", env, seed=0, **_with(TINY, share_parameters=mode))
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(150)

@@ -103,7 +103,7 @@ def test_penalty_gradient_matches_the_explicit_formula(discrete):
     explicit = 0.0
     for a in range(lay.n_agents):
         if discrete:
-            real = outputs[a][:, model.policy.action_head.action_mask[a, 0] > 0]
+            real = outputs[a][:, model.policy.action_head.width_mask[a, 0] > 0]
         else:
             real = th.atanh(outputs[a][:, : lay.act_dims[a]])
         explicit = explicit + coef * real.pow(2).mean()

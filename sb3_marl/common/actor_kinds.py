@@ -3,7 +3,7 @@ The sequence actor kinds, in one registry that the algorithms' policy aliases, F
 ``maddpg_<kind>`` names and the error texts read.
 
 A new kind is a module with its extractor and its :class:`~sb3_marl.common.sequence_policies.SequencePolicy`
-subclass (``kind``, ``has_dropout``, ``bf16_min_seq_len``, ``make_extractor``; :mod:`sb3_marl.common.gru` is one),
+subclass (``kind``, ``bf16_min_seq_len``, ``make_extractor``; :mod:`sb3_marl.common.gru` is one),
 added to :data:`SEQUENCE_POLICIES` below, with a zoo hyperparameter file ``maddpg_<kind>.yml``.
 """
 

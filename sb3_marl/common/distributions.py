@@ -44,15 +44,15 @@ class BoxActions(nn.Module):
     :param layout: the agents' sizes
     """
 
-    action_mask: th.Tensor
+    width_mask: th.Tensor
 
     def __init__(self, layout: AgentLayout):
         super().__init__()
-        self.register_buffer("action_mask", th.as_tensor(layout.action_mask()).unsqueeze(1), persistent=False)
+        self.register_buffer("width_mask", th.as_tensor(layout.width_mask()).unsqueeze(1), persistent=False)
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         """:param x: (n_agents, batch, act_dim) the last layer's output"""
-        return th.tanh(x) * self.action_mask
+        return th.tanh(x) * self.width_mask
 
 
 class CategoricalActions(nn.Module):
@@ -63,7 +63,7 @@ class CategoricalActions(nn.Module):
     :param layout: the agents' sizes (discrete)
     """
 
-    action_mask: th.Tensor
+    width_mask: th.Tensor
     sub_mask: th.Tensor
 
     def __init__(self, layout: AgentLayout):
@@ -71,14 +71,14 @@ class CategoricalActions(nn.Module):
         if not layout.discrete:
             raise ValueError(f"CategoricalActions is for discrete actions; the layout has {layout.describe()}.")
         n, self.n_sub, self.n_choices = layout.n_agents, layout.max_act_dim, layout.n_choices
-        mask = th.as_tensor(layout.action_mask()).view(n, 1, self.n_sub, self.n_choices)
-        self.register_buffer("action_mask", mask.flatten(-2), persistent=False)  # (n_agents, 1, width)
+        mask = th.as_tensor(layout.width_mask()).view(n, 1, self.n_sub, self.n_choices)
+        self.register_buffer("width_mask", mask.flatten(-2), persistent=False)  # (n_agents, 1, width)
         sub_mask = th.as_tensor(layout.entry_mask(), dtype=mask.dtype).unsqueeze(1)
         self.register_buffer("sub_mask", sub_mask, persistent=False)  # (n_agents, 1, n_sub)
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         """:param x: (n_agents, batch, width) the last layer's output; :return: the logits, padded choices masked"""
-        return x.masked_fill(self.action_mask == 0, PADDED_LOGIT)
+        return x.masked_fill(self.width_mask == 0, PADDED_LOGIT)
 
     def _blocks(self, logits: th.Tensor) -> th.Tensor:
         return logits.unflatten(-1, (self.n_sub, self.n_choices))
@@ -127,7 +127,7 @@ class CategoricalActions(nn.Module):
         :return: one-hot actions whose gradient is the relaxed sample's, (n_agents, batch, width)
         """
         g = sample_gumbel(logits.shape, logits) if gumbel is None else gumbel
-        soft = th.softmax(self._blocks(logits + g) / temperature, dim=-1).flatten(-2) * self.action_mask
+        soft = th.softmax(self._blocks(logits + g) / temperature, dim=-1).flatten(-2) * self.width_mask
         hard = self.one_hot(self.index(logits, g))
         return soft + (hard - soft).detach()
 

@@ -8,6 +8,7 @@ asked for by name.
 
 import importlib
 import os
+import warnings
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -86,19 +87,21 @@ def make_env(name: str, **env_kwargs: Any) -> ParallelEnv:
 
 def make_vec_env(
     env: str | ParallelEnv | Callable[[], ParallelEnv] | Any,
-    n_envs: int = 1,
+    n_copies: int = 1,
     seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     monitor_dir: str | None = None,
     monitor_keep_rows: int | None = None,
     check_finite: bool = True,
+    *,
+    n_envs: int | None = None,
 ) -> MultiAgentVecEnv:
     """
     The multi-agent VecEnv the algorithms train on: one slot per (env copy, agent), in SuperSuit's order.
 
     :param env: a registered name (a scenario such as ``"spread-3a"``, an mpe2 id such as ``"simple_spread_v4"``),
         a PettingZoo ``ParallelEnv``, a factory of one, or a SuperSuit vec env of one
-    :param n_envs: number of env copies
+    :param n_copies: number of env copies (the VecEnv has ``n_copies * n_agents`` slots, its ``num_envs``)
     :param seed: seeds the copies ``seed, seed + 1, ...`` at their first reset; without it each copy draws its own
         seed
     :param env_kwargs: constructor arguments for an env given by name
@@ -108,8 +111,18 @@ def make_vec_env(
         run: the episodes its checkpoint had written)
     :param check_finite: stop with an error naming the copy, agent, step and field at a NaN or infinite
         observation, state, reward or action (1-2.5% of an env step)
+    :param n_envs: deprecated, ``n_copies``: SB3's ``make_vec_env`` names its envs so, but here each env copy is
+        ``n_agents`` of SB3's envs (the slots), and ``n_envs`` means those everywhere else, as in SB3's buffers
     :return: the VecEnv
     """
+    if n_envs is not None:
+        warnings.warn(
+            "make_vec_env(n_envs=...) is deprecated: the number of env copies is n_copies (SB3's n_envs counts the "
+            "VecEnv's slots, one per env copy and agent).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        n_copies = n_envs
     env_kwargs = dict(env_kwargs or {})
     if isinstance(env, str):
         name = env
@@ -123,7 +136,7 @@ def make_vec_env(
     monitor_file = None if monitor_dir is None else os.path.join(monitor_dir, "monitor.csv")
     return to_multiagent_vec_env(
         env,
-        n_envs=n_envs,
+        n_copies=n_copies,
         seed=seed,
         monitor_file=monitor_file,
         monitor_keep_rows=monitor_keep_rows,

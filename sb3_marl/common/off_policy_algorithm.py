@@ -583,7 +583,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
                     scaled[explore] = self._uniform_actions(explore)
         if lay.discrete:
             return self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim), scaled
-        scaled *= self.policy.action_mask
+        scaled *= self.policy.entry_mask
         actions = self.policy.unscale_action(scaled).reshape(n_envs, lay.max_act_dim)
         return actions.astype(np.float32), scaled
 

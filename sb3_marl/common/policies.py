@@ -1,6 +1,7 @@
 """All agents' actors and critics in one policy, batched over agents."""
 
 import copy
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -13,6 +14,7 @@ from torch import nn
 
 from sb3_marl.common.distributions import BoxActions, CategoricalActions, make_action_head, sample_gumbel
 from sb3_marl.common.torch_layers import SHARE_PARAMETERS, AgentCriticInput, AgentGrouping, AgentGroups, AgentMlp
+from sb3_marl.common.utils import mode_dependent_modules
 from sb3_marl.common.vec_env import AgentLayout
 
 #: what a critic reads (see :class:`MultiAgentCritic`)
@@ -312,8 +314,8 @@ class MultiAgentPolicy(BasePolicy):
         self.register_buffer("action_low", th.as_tensor(low), persistent=False)
         self.register_buffer("action_high", th.as_tensor(high), persistent=False)
         self._np_low, self._np_high = low, high
-        #: (n_agents, max_act_dim): 1 on real action entries, 0 on padding (discrete: on real sub-actions)
-        self.action_mask = layout.entry_mask().astype(np.float32)
+        #: (n_agents, max_act_dim): 1 on the env's real action entries, 0 on padding (discrete: on real sub-actions)
+        self.entry_mask = layout.entry_mask().astype(np.float32)
 
         self.actor = self._make_actor(actor_arch)
         self.critic = self._make_critic(critic_arch)
@@ -322,6 +324,8 @@ class MultiAgentPolicy(BasePolicy):
         for target in (self.actor_target, self.critic_target):
             target.requires_grad_(False)
             target.train(False)
+        # What set_training_mode switches: the networks' own flags and the modules whose forward reads the mode
+        self._mode_modules = [self.actor, self.critic, *mode_dependent_modules(self.actor, self.critic)]
         if self.optimizer_class is th.optim.Adam and not {"fused", "foreach"} & set(self.optimizer_kwargs):
             # The fused kernel is faster than the default per-tensor loop on CPU (docs/benchmarks.md, "What limits it").
             self.optimizer_kwargs = {**self.optimizer_kwargs, "fused": True}
@@ -363,23 +367,32 @@ class MultiAgentPolicy(BasePolicy):
         )
         return data
 
+    @property
+    def action_mask(self) -> np.ndarray:
+        """Deprecated: :attr:`entry_mask` (the name said neither which of the two masks it is)."""
+        warnings.warn("policy.action_mask is deprecated: entry_mask (the env's action entries); the action head's "
+                      "width_mask is the critics' act_width one.", DeprecationWarning, stacklevel=2)
+        return self.entry_mask
+
     def n_parameters(self) -> dict[str, int]:
         """The trained parameters of the actors and of the critics (their targets hold as many again)."""
         networks = {"actor": self.actor, "critic": self.critic}
         return {name: sum(p.numel() for p in net.parameters()) for name, net in networks.items()}
 
     def set_training_mode(self, mode: bool) -> None:
-        # Called twice per env step (rollout, update), flipping the mode each time: walk the modules only where
-        # the mode changes what they compute (dropout in sequence actors); MLP actors and critics compute the same.
-        self.training = mode
-        if self.mode_dependent and mode != self.actor.training:
-            self.actor.train(mode)
-            self.critic.train(mode)
+        """
+        Put the policy in training or evaluation mode, as SB3's ``set_training_mode`` (``policy.training`` says
+        which). It is called twice per env step (rollout, update), flipping the mode each time, so instead of
+        walking every module as ``train(mode)`` does, it switches the modules found at construction whose forward
+        reads the mode (:func:`~sb3_marl.common.utils.mode_dependent_modules`: dropout, batch norm, a user's own
+        modules), and the actor's and critic's own flags. The target networks stay in evaluation mode.
 
-    @property
-    def mode_dependent(self) -> bool:
-        """Whether training and evaluation modes compute differently (dropout)."""
-        return False
+        :param mode: True for training mode, False for evaluation mode
+        """
+        self.training = mode
+        if mode != self.actor.training:
+            for module in self._mode_modules:
+                module.training = mode
 
     def bf16_gains(self) -> frozenset[str]:
         """
@@ -457,7 +470,7 @@ class MultiAgentPolicy(BasePolicy):
         :param coef: the coefficient
         :return: the penalty, a scalar
         """
-        mask = self.action_head.action_mask  # (n_agents, 1, act_width): 1 on real entries (choices)
+        mask = self.action_head.width_mask  # (n_agents, 1, act_width): 1 on real entries (choices)
         # each real entry's weight in its agent's mean over the batch: one product and one sum for all agents
         weight = mask / mask.sum(dim=(1, 2), keepdim=True)
         return (pre_squash.square() * weight).sum() * (coef / pre_squash.shape[1])
@@ -509,7 +522,7 @@ class MultiAgentPolicy(BasePolicy):
         :return: actions in the env's units, same shape (discrete: int64)
         """
         if self.layout.discrete:
-            return (scaled_action + self._np_low).astype(np.int64) * self.action_mask.astype(np.int64)
+            return (scaled_action + self._np_low).astype(np.int64) * self.entry_mask.astype(np.int64)
         return self._np_low + 0.5 * (scaled_action + 1.0) * (self._np_high - self._np_low)
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
@@ -520,7 +533,7 @@ class MultiAgentPolicy(BasePolicy):
         :return: scaled actions, same shape
         """
         if self.layout.discrete:
-            return ((action - self._np_low) * self.action_mask).astype(np.int64)
+            return ((action - self._np_low) * self.entry_mask).astype(np.int64)
         return 2.0 * (action - self._np_low) / (self._np_high - self._np_low) - 1.0
 
     def choices(self, logits: np.ndarray, deterministic: bool = True) -> np.ndarray:

@@ -86,8 +86,6 @@ class SequencePolicy(MultiAgentPolicy):
 
     #: the sequence extractor's name (the registry's key, :data:`sb3_marl.common.actor_kinds.SEQUENCE_POLICIES`)
     kind: ClassVar[str]
-    #: whether the extractor has dropout (``dropout`` > 0 then makes training and evaluation modes differ)
-    has_dropout: ClassVar[bool] = False
     #: the shortest window at which the actor's update runs faster with bfloat16 products (None: at none measured)
     bf16_min_seq_len: ClassVar[int | None] = None
 
@@ -118,10 +116,6 @@ class SequencePolicy(MultiAgentPolicy):
     def seq_len(self) -> int:
         """The window length."""
         return self.actor_kwargs["seq_len"]
-
-    @property
-    def mode_dependent(self) -> bool:
-        return self.has_dropout and self.actor_kwargs["dropout"] > 0
 
     def bf16_gains(self) -> frozenset[str]:
         gains = super().bf16_gains()
@@ -231,12 +225,10 @@ class AttentionPolicy(SequencePolicy):
     """One self-attention layer with residual and LayerNorm over the window (MADDPG-ATTENTIONactor)."""
 
     kind = "attention"
-    has_dropout = True
 
 
 class TransformerPolicy(SequencePolicy):
     """Transformer encoder actors over the window (MADDPG-TRANSactor)."""
 
     kind = "transformer"
-    has_dropout = True
 

@@ -522,6 +522,11 @@ class AgentAttentionBlock(nn.Module):
     :param dropout: dropout probability (active in training mode only)
     """
 
+    @property
+    def reads_training_mode(self) -> bool:
+        """Dropout makes training and evaluation differ (see :func:`sb3_marl.common.utils.reads_training_mode`)."""
+        return self.dropout > 0
+
     def __init__(self, n_groups: int, d_model: int, n_heads: int, ff_dim: int | None, dropout: float):
         super().__init__()
         if d_model % n_heads != 0:

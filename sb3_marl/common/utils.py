@@ -26,6 +26,45 @@ def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor],
         th._foreach_lerp_(target_params, params, tau)
 
 
+#: torch.nn's modules whose forward computes the same in training and evaluation mode: those of these files, less the
+#: classes below (RReLU samples its slope in training; MultiheadAttention has dropout)
+_MODE_FREE_TORCH_FILES = frozenset(
+    f"torch.nn.modules.{name}"
+    for name in ("activation", "linear", "flatten", "container", "sparse", "normalization", "conv", "pooling", "padding")
+)
+_MODE_DEPENDENT_TORCH_CLASSES = (nn.RReLU, nn.MultiheadAttention)
+
+
+def reads_training_mode(module: nn.Module) -> bool:
+    """
+    Whether ``module``'s own forward may compute differently in training and in evaluation mode.
+
+    A module says so itself with a ``reads_training_mode`` attribute (this package's layers: only attention with
+    dropout does); this package's other layers, and torch's layers known to ignore the mode (linear layers,
+    activations, LayerNorm, containers), do not. Anything else does, as far as this can tell: dropout, batch norm,
+    recurrent layers, a user's own module.
+
+    :param module: one module (its children are judged separately)
+    """
+    declared = getattr(module, "reads_training_mode", None)
+    if declared is not None:
+        return bool(declared)
+    cls = type(module)
+    if cls.__module__.startswith("sb3_marl."):
+        return False
+    return cls.__module__ not in _MODE_FREE_TORCH_FILES or isinstance(module, _MODE_DEPENDENT_TORCH_CLASSES)
+
+
+def mode_dependent_modules(*networks: nn.Module) -> list[nn.Module]:
+    """
+    The modules of ``networks`` (themselves included) that :func:`reads_training_mode`: the only ones whose mode
+    ``set_training_mode`` needs to switch.
+
+    :param networks: the networks to search
+    """
+    return [module for network in networks for module in network.modules() if reads_training_mode(module)]
+
+
 class AgentGradClipper:
     """
     Clips the gradients of an agent-batched network to a norm per agent, as ``th.nn.utils.clip_grad_norm_`` clips

@@ -11,6 +11,7 @@ import copyreg
 import io
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NoReturn
@@ -102,8 +103,10 @@ class AgentLayout:
             high[a, : len(hi)] = hi
         return low, high
 
-    def action_mask(self) -> np.ndarray:
+    def width_mask(self) -> np.ndarray:
         """
+        The mask of the actions as the critics read them, ``act_width`` wide (:meth:`entry_mask` is the env's).
+
         :return: (n_agents, act_width) with 1 on each agent's real action entries (discrete: its real choices), 0 on
             padding
         """
@@ -116,8 +119,16 @@ class AgentLayout:
                 mask[a, j * self.n_choices : j * self.n_choices + n] = 1.0
         return mask
 
+    def action_mask(self) -> np.ndarray:
+        """Deprecated: :meth:`width_mask` (the name said neither which of the two masks it is)."""
+        warnings.warn("AgentLayout.action_mask() is deprecated: width_mask() (act_width wide) or entry_mask() "
+                      "(the env's max_act_dim entries).", DeprecationWarning, stacklevel=2)
+        return self.width_mask()
+
     def entry_mask(self) -> np.ndarray:
         """
+        The mask of the env's action entries, ``max_act_dim`` wide (:meth:`width_mask` is the critics').
+
         :return: (n_agents, max_act_dim) True on each agent's real entries of the env's actions (Box entries or
             discrete sub-actions), False on padding
         """
@@ -731,7 +742,7 @@ def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
     raise TypeError(
         f"Got SuperSuit's {type(inner).__name__} (multiprocess vec envs: `num_cpus` > 1); its env copies live in "
         "other processes and their global state cannot be read. Use `num_cpus=0` or pass the ParallelEnv itself, "
-        "e.g. `sb3_marl.envs.make_vec_env(env, n_envs=4)`."
+        "e.g. `sb3_marl.envs.make_vec_env(env, n_copies=4)`."
     )
 
 
@@ -742,7 +753,7 @@ def _returning(env: ParallelEnv) -> ParallelEnvFactory:
 
 def to_multiagent_vec_env(
     env: Any,
-    n_envs: int = 1,
+    n_copies: int = 1,
     seed: int | None = None,
     monitor_file: str | None = None,
     monitor_keep_rows: int | None = None,
@@ -754,7 +765,7 @@ def to_multiagent_vec_env(
     :param env: a PettingZoo ``ParallelEnv``, a factory returning one, a SuperSuit vec env of one
         (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), n, base_class="stable_baselines3")``),
         or a :class:`MultiAgentVecEnv` (returned as is)
-    :param n_envs: number of env copies, for a ParallelEnv or a factory
+    :param n_copies: number of env copies, for a ParallelEnv or a factory
     :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
         one env object each draw a seed from the OS (copied, they would share the original's random stream)
     :param monitor_keep_rows: continue the monitor file after its first rows (see :class:`MultiAgentVecEnv`)
@@ -764,8 +775,8 @@ def to_multiagent_vec_env(
         with a ready :class:`MultiAgentVecEnv`
     :return: the vec env
     """
-    if n_envs < 1:
-        raise ValueError(f"n_envs must be at least 1, got {n_envs}.")
+    if n_copies < 1:
+        raise ValueError(f"n_copies (the number of env copies) must be at least 1, got {n_copies}.")
     if isinstance(env, VecEnvWrapper) and not type(env).__module__.startswith("supersuit"):
         raise TypeError(
             f"Got the VecEnv wrapper {type(env).__name__}; wrappers over the multi-agent VecEnv are not supported "
@@ -783,12 +794,12 @@ def to_multiagent_vec_env(
             "one) is needed."
         )
     elif callable(env) and not hasattr(env, "possible_agents"):
-        venv = MultiAgentVecEnv([env] * n_envs, monitor_file, monitor_keep_rows, check_finite)
+        venv = MultiAgentVecEnv([env] * n_copies, monitor_file, monitor_keep_rows, check_finite)
     else:
         env = _check_parallel_env(env)
-        copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_envs - 1)]
+        copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_copies - 1)]
         venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows, check_finite)
-        if seed is None and n_envs > 1:
+        if seed is None and n_copies > 1:
             # The copies carry the original's random generator state: give each its own stream.
             seed = int(np.random.SeedSequence().generate_state(1)[0])
     if seed is not None:

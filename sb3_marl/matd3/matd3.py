@@ -6,6 +6,7 @@ import torch as th
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
@@ -183,9 +184,15 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         clip = self.max_grad_norm
         networks = {"actor": self.actor, "critic": self.critic}
         self._grad_clippers = {} if clip is None else {name: AgentGradClipper(net, clip) for name, net in networks.items()}
+        # Batch norm's running statistics (a user's layers: none of ours has them) are copied to the targets, as TD3
+        # does, so that the targets in evaluation mode normalise with the statistics of the data
+        self._running_stats = [
+            (get_parameters_by_name(online, ["running_"]), get_parameters_by_name(target, ["running_"]))
+            for online, target in ((self.actor, self.actor_target), (self.critic, self.critic_target))
+        ]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_update_values", "_grad_clippers"]
+        return [*super()._excluded_save_params(), "_update_values", "_grad_clippers", "_running_stats"]
 
     def _target_actions(self, next_actor_inputs: tuple[th.Tensor, ...]) -> th.Tensor:
         """
@@ -200,7 +207,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             return self.policy.categorical.greedy(outputs, self.target_policy_noise, self.target_noise_clip)
         if self.target_policy_noise > 0:
             noise = (th.randn_like(outputs) * self.target_policy_noise).clamp(-self.target_noise_clip, self.target_noise_clip)
-            outputs = (outputs + noise).clamp(-1.0, 1.0) * self.policy.action_head.action_mask
+            outputs = (outputs + noise).clamp(-1.0, 1.0) * self.policy.action_head.width_mask
         return outputs
 
     def _critic_loss(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, int]:
@@ -264,7 +271,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         if "q" in values:
             stats["q_mean"], stats["q_abs_max"] = values["q"].mean(), values["q"].abs().amax()
         if "policy_actions" in values and not self.policy.layout.discrete:
-            mask = self.policy.action_head.action_mask  # (n_agents, 1, act_dim): the real entries
+            mask = self.policy.action_head.width_mask  # (n_agents, 1, act_dim): the real entries
             saturated = (values["policy_actions"].abs() >= 0.95) * mask
             stats["action_saturation"] = saturated.sum() / (mask.sum() * saturated.shape[1])
         if "utilities" in values:
@@ -323,6 +330,9 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
                 actor_losses.append(actor_loss.detach() / n_actor_terms)
                 soft_update(critic_params, critic_target_params, self.tau)
                 soft_update(actor_params, actor_target_params, self.tau)
+                for stats, target_stats in self._running_stats:
+                    if stats:
+                        polyak_update(stats, target_stats, 1.0)
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())

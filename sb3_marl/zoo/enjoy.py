@@ -103,7 +103,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, Any]:
         env_kwargs["render_mode"] = "rgb_array"
     elif render:
         env_kwargs["render_mode"] = "human"
-    env = make_vec_env(env_name.gym_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    env = make_vec_env(env_name.gym_id, n_copies=args.n_envs, seed=args.seed, env_kwargs=env_kwargs)
     # No replay memory is needed to act
     model = ALGOS[args.algo].load(model_path, env=env, device=args.device, buffer_size=1)
     if args.verbose > 0:

@@ -246,7 +246,7 @@ class MultiAgentExperimentManager(ExperimentManager):
             env_kwargs = self.eval_env_kwargs
         return make_vec_env(
             self.env_name.gym_id,
-            n_envs=n_envs,
+            n_copies=n_envs,
             seed=self.seed,
             env_kwargs=env_kwargs,
             monitor_dir=log_dir,
