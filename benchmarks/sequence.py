@@ -34,7 +34,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from sb3_marl import MADDPG
 from sb3_marl.common.actor_kinds import sequence_policy_names
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
-from sb3_marl.common.torch_layers import AgentSequenceExtractor
+from sb3_marl.common.sequence_policies import AgentSequenceExtractor
 from sb3_marl.envs import make_vec_env
 
 

@@ -148,3 +148,12 @@ def test_zoo_run_killed_and_resumed_with_the_same_command(tmp_path, algo, n_copi
     assert evaluations["timesteps"].tolist() == [150, 300] and evaluations["results"].shape == (2, 2)
     with pytest.raises(ValueError, match="--resume: there is no run of spread-3a"):
         train(["-f", str(tmp_path / "empty"), *args, "--resume"])
+
+
+def test_files_written_before_the_modules_split_still_load():
+    """Checkpoints and zips pickle ``AgentLayout`` and the env pickling helpers by the module they had: vec_env."""
+    from sb3_marl.common import agent_layout, env_pickling, vec_env
+
+    assert vec_env.AgentLayout is agent_layout.AgentLayout
+    for name in ("_set_dict", "_new_surface", "_new_font"):
+        assert getattr(vec_env, name) is getattr(env_pickling, name)

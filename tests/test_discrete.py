@@ -8,8 +8,8 @@ from gymnasium import spaces
 from toy_envs import ToyEnv
 
 from sb3_marl import FACMAC, MADDPG, MATD3, evaluate_policy
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.distributions import CategoricalActions
-from sb3_marl.common.vec_env import AgentLayout
 from sb3_marl.envs import make_vec_env
 
 SEQUENCE_TINY = {**TINY, "seq_len": 3, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 16}}

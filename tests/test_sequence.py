@@ -9,7 +9,8 @@ from toy_envs import CueEnv
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.gru import AgentGRU
-from sb3_marl.common.torch_layers import AgentLSTM, AgentSequenceExtractor
+from sb3_marl.common.lstm import AgentLSTM
+from sb3_marl.common.sequence_policies import AgentSequenceExtractor
 from sb3_marl.envs import make_vec_env
 
 SEQ_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 32}}

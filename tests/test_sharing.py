@@ -6,7 +6,7 @@ import torch as th
 from conftest import ALGOS, POLICIES, TINY, discrete_spread, discrete_tag, tag, team_spread
 
 from sb3_marl import FACMAC, MADDPG, MATD3
-from sb3_marl.common.torch_layers import AgentGroups
+from sb3_marl.common.agent_groups import AgentGroups
 from sb3_marl.envs import make_vec_env
 
 MODES = ["none", "actors", "critics", "all"]

@@ -10,9 +10,9 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.distributions import one_hot_actions
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
-from sb3_marl.common.vec_env import AgentLayout
 
 
 def _torch_dtype(dtype: np.dtype) -> th.dtype:

@@ -7,8 +7,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
 
+from sb3_marl.common.env_util import to_multiagent_vec_env
 from sb3_marl.common.evaluation import evaluate_policy
-from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 
 if TYPE_CHECKING:  # the algorithms import this module
     from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm

@@ -26,7 +26,8 @@ import cloudpickle
 import numpy as np
 import torch as th
 
-from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.common.env_util import to_multiagent_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 
 if TYPE_CHECKING:
     from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm

@@ -12,7 +12,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_marl.common.vec_env import AgentLayout
+from sb3_marl.common.agent_layout import AgentLayout
 
 #: the logit of a padded choice: never chosen, and softmax gives it a weight of exactly 0 (exp underflows)
 PADDED_LOGIT = -1e9

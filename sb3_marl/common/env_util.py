@@ -12,9 +12,12 @@ import warnings
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import cloudpickle
+import numpy as np
 from pettingzoo import ParallelEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv, ParallelEnvFactory, _check_parallel_env
 
 #: a factory of a PettingZoo parallel env, called with the env's constructor arguments
 EnvFactory = Callable[..., ParallelEnv]
@@ -142,3 +145,96 @@ def make_vec_env(
         monitor_keep_rows=monitor_keep_rows,
         check_finite=check_finite,
     )
+
+
+def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
+    """
+    The parallel envs inside a vec env built with SuperSuit's ``pettingzoo_env_to_vec_env_v1`` (and optionally
+    ``concat_vec_envs_v1(..., base_class="stable_baselines3")``), or None if ``venv`` is not one.
+    """
+    if hasattr(venv, "possible_agents"):
+        return None  # a SuperSuit wrapper of a ParallelEnv (e.g. `black_death_v3(env)`) is a ParallelEnv itself
+    inner = venv
+    if type(inner).__module__.startswith("supersuit") and type(inner).__name__ == "SB3VecEnvWrapper":
+        inner = inner.venv
+    module = type(inner).__module__
+    if not module.startswith("supersuit"):
+        return None
+    if hasattr(inner, "par_env"):  # a single MarkovVectorEnv
+        return [inner.par_env]
+    if hasattr(inner, "vec_envs"):  # ConcatVecEnv of MarkovVectorEnvs
+        envs = []
+        for sub in inner.vec_envs:
+            if not hasattr(sub, "par_env"):
+                raise TypeError(
+                    f"The SuperSuit vec env holds a {type(sub).__name__}, not an env made by "
+                    "`pettingzoo_env_to_vec_env_v1`; pass the PettingZoo ParallelEnv itself instead."
+                )
+            envs.append(sub.par_env)
+        return envs
+    raise TypeError(
+        f"Got SuperSuit's {type(inner).__name__} (multiprocess vec envs: `num_cpus` > 1); its env copies live in "
+        "other processes and their global state cannot be read. Use `num_cpus=0` or pass the ParallelEnv itself, "
+        "e.g. `sb3_marl.envs.make_vec_env(env, n_copies=4)`."
+    )
+
+
+def _returning(env: ParallelEnv) -> ParallelEnvFactory:
+    """A factory that returns ``env`` itself."""
+    return lambda: env
+
+
+def to_multiagent_vec_env(
+    env: Any,
+    n_copies: int = 1,
+    seed: int | None = None,
+    monitor_file: str | None = None,
+    monitor_keep_rows: int | None = None,
+    check_finite: bool = True,
+) -> MultiAgentVecEnv:
+    """
+    Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
+
+    :param env: a PettingZoo ``ParallelEnv``, a factory returning one, a SuperSuit vec env of one
+        (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), n, base_class="stable_baselines3")``),
+        or a :class:`MultiAgentVecEnv` (returned as is)
+    :param n_copies: number of env copies, for a ParallelEnv or a factory
+    :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
+        one env object each draw a seed from the OS (copied, they would share the original's random stream)
+    :param monitor_keep_rows: continue the monitor file after its first rows (see :class:`MultiAgentVecEnv`)
+    :param check_finite: refuse non-finite observations, states, rewards and actions (see :class:`MultiAgentVecEnv`);
+        a ready :class:`MultiAgentVecEnv` keeps its own setting
+    :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
+        with a ready :class:`MultiAgentVecEnv`
+    :return: the vec env
+    """
+    if n_copies < 1:
+        raise ValueError(f"n_copies (the number of env copies) must be at least 1, got {n_copies}.")
+    if isinstance(env, VecEnvWrapper) and not type(env).__module__.startswith("supersuit"):
+        raise TypeError(
+            f"Got the VecEnv wrapper {type(env).__name__}; wrappers over the multi-agent VecEnv are not supported "
+            "(they would treat each agent as an env). Pass the unwrapped env."
+        )
+    if isinstance(env, MultiAgentVecEnv):
+        if monitor_file is not None:
+            raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
+        venv = env
+    elif (par_envs := _supersuit_parallel_envs(env)) is not None:
+        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file, monitor_keep_rows, check_finite)
+    elif isinstance(env, VecEnv):
+        raise TypeError(
+            f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
+            "one) is needed."
+        )
+    elif callable(env) and not hasattr(env, "possible_agents"):
+        venv = MultiAgentVecEnv([env] * n_copies, monitor_file, monitor_keep_rows, check_finite)
+    else:
+        env = _check_parallel_env(env)
+        copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_copies - 1)]
+        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows, check_finite)
+        if seed is None and n_copies > 1:
+            # The copies carry the original's random generator state: give each its own stream.
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
+    if seed is not None:
+        venv.seed(seed)
+    return venv

@@ -5,7 +5,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_marl.common.vec_env import MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.common.env_util import to_multiagent_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 
 
 def evaluate_policy(

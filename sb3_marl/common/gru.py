@@ -1,6 +1,6 @@
 """
 The GRU actor: a GRU per agent over the window, all agents in one call per time step, as the LSTM's
-(:class:`~sb3_marl.common.torch_layers.AgentLSTM`). GRU is the recurrent cell of FACMAC's and EPyMARL's agents.
+(:class:`~sb3_marl.common.lstm.AgentLSTM`). GRU is the recurrent cell of FACMAC's and EPyMARL's agents.
 Not in the paper: this project's fourth sequence actor, registered in :mod:`sb3_marl.common.actor_kinds`.
 """
 

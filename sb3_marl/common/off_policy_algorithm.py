@@ -33,14 +33,15 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common import checkpoint
 from sb3_marl.common.actor_kinds import sequence_policy_names
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
 from sb3_marl.common.distributions import sample_choices
-from sb3_marl.common.env_util import make_vec_env
+from sb3_marl.common.env_util import make_vec_env, to_multiagent_vec_env
 from sb3_marl.common.policies import AgentActor, AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
 from sb3_marl.common.utils import bf16_is_native
-from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv, to_multiagent_vec_env
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 
 #: the settings of ``precision``: the updates' matrix products in fp32, or autocast to bfloat16
 PRECISIONS = ("fp32", "bf16")

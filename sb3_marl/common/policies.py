@@ -12,10 +12,11 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_marl.common.agent_groups import SHARE_PARAMETERS, AgentGrouping, AgentGroups
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.distributions import BoxActions, CategoricalActions, make_action_head, sample_gumbel
-from sb3_marl.common.torch_layers import SHARE_PARAMETERS, AgentCriticInput, AgentGrouping, AgentGroups, AgentMlp
+from sb3_marl.common.torch_layers import AgentCriticInput, AgentMlp
 from sb3_marl.common.utils import mode_dependent_modules
-from sb3_marl.common.vec_env import AgentLayout
 
 #: what a critic reads (see :class:`MultiAgentCritic`)
 CRITIC_INPUTS = ("joint", "own", "local")

@@ -14,12 +14,85 @@ import torch as th
 from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
-from sb3_marl.common.distributions import make_action_head
-from sb3_marl.common.policies import AgentActor, MultiAgentPolicy
-from sb3_marl.common.torch_layers import AgentGrouping, AgentGroups, AgentMlp, AgentSequenceExtractor
-from sb3_marl.common.vec_env import AgentLayout
+from sb3_marl.common.agent_groups import AgentGrouping, AgentGroups
+from sb3_marl.common.agent_layout import AgentLayout
 
 #: the policy state of sequence policies: windows (n_copies, n_agents, seq_len, obs_dim) and mask (n_copies, seq_len)
+from sb3_marl.common.attention import AgentAttentionBlock, sinusoidal_positions
+from sb3_marl.common.distributions import make_action_head
+from sb3_marl.common.lstm import AgentLSTM
+from sb3_marl.common.policies import AgentActor, MultiAgentPolicy
+from sb3_marl.common.torch_layers import AgentLinear, AgentMlp
+
+
+class AgentSequenceExtractor(nn.Module):
+    """
+    Features of each agent's window of observations, read at the last (current) position.
+
+    :param n_groups: number of agents
+    :param input_dim: observation size
+    :param seq_len: window length
+    :param kind: ``"lstm"``, ``"attention"`` (one self-attention layer) or ``"transformer"`` (encoder layers)
+    :param hidden_size: LSTM hidden size / attention width
+    :param n_heads: attention heads
+    :param ff_dim: Transformer feed-forward width
+    :param dropout: attention and feed-forward dropout
+    :param n_layers: Transformer encoder layers
+    """
+
+    def __init__(
+        self,
+        n_groups: int,
+        input_dim: int,
+        seq_len: int,
+        kind: str,
+        hidden_size: int = 64,
+        n_heads: int = 4,
+        ff_dim: int = 256,
+        dropout: float = 0.1,
+        n_layers: int = 1,
+    ):
+        super().__init__()
+        if kind not in ("lstm", "attention", "transformer"):
+            raise ValueError(f"Unknown sequence extractor {kind!r}; expected 'lstm', 'attention' or 'transformer'.")
+        self.kind, self.features_dim = kind, hidden_size
+        #: the last attention block computes the last position's output only, folding its key and value projections
+        #: (and, for a single block, the embedding) into the query and the weights (False: every position's, the
+        #: reference)
+        self.last_query_only = True
+        if kind == "lstm":
+            self.lstm = AgentLSTM(n_groups, input_dim, hidden_size)
+            return
+        self.embed = AgentLinear(n_groups, input_dim, hidden_size)
+        self.register_buffer("positions", sinusoidal_positions(seq_len, hidden_size), persistent=False)
+        n_blocks, block_ff = (1, None) if kind == "attention" else (n_layers, ff_dim)
+        self.blocks = nn.ModuleList(
+            AgentAttentionBlock(n_groups, hidden_size, n_heads, block_ff, dropout) for _ in range(n_blocks)
+        )
+
+    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        :param windows: (n_groups, batch, seq_len, input_dim), zeros at masked positions
+        :param mask: (batch, seq_len), True on real steps; the last position is always real
+        :return: (n_groups, batch, features_dim)
+        """
+        if self.kind == "lstm":
+            return self.lstm(windows, mask)
+        groups, batch, seq_len, _ = windows.shape
+        if self.last_query_only and len(self.blocks) == 1:
+            # the one block folds the embedding in: only the last position is embedded
+            only, positions = cast(AgentAttentionBlock, self.blocks[0]), cast(th.Tensor, self.positions)
+            last = self.embed(windows[:, :, -1]) + positions[-1]
+            return only.forward_last(last, mask, windows, (self.embed, positions))
+        x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
+        x = x.view(groups, batch * seq_len, -1)
+        for block in self.blocks[:-1]:
+            x = block(x, mask)
+        if self.last_query_only:
+            return self.blocks[-1](x, mask, last_only=True)
+        return self.blocks[-1](x, mask).view(groups, batch, seq_len, -1)[:, :, -1]
+
+
 WindowState = tuple[np.ndarray, np.ndarray]
 
 

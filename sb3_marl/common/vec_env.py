@@ -4,292 +4,33 @@ Slots are (copy, agent) pairs in SuperSuit's order, ``slot = copy * n_agents + a
 ``predict`` takes and ``step`` returns are the ones a SuperSuit user already has. On top of what
 SuperSuit's ``pettingzoo_env_to_vec_env_v1`` gives, this adapter provides ``seed()``, time-limit
 truncation (``TimeLimit.truncated`` in the infos: bootstrap through it), the global ``state()`` of each
-copy, the agents' names and their true (unpadded) observation and action sizes.
-"""
+copy, the agents' names and their true (unpadded) observation and action sizes."""
 
-import copyreg
-import io
 import os
 import time
-import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any, NoReturn
 
 import cloudpickle
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import EzPickle
 from pettingzoo import AECEnv, ParallelEnv
 from stable_baselines3.common.monitor import ResultsWriter
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
+from sb3_marl.common.agent_layout import AgentLayout
+
+# Checkpoints and model zips written before the layout and the pickling helpers had modules of their own name them
+# here: these imports keep them loadable.
+from sb3_marl.common.env_pickling import _dumps_as_is, _new_font, _new_surface, _set_dict  # noqa: F401
+
 ParallelEnvFactory = Callable[[], ParallelEnv]
+
+
 #: SB3's ``VecEnvStepReturn`` (observations, rewards, dones, infos) with the observations always one array
 MultiAgentStepReturn = tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]
-
-
-@dataclass(frozen=True)
-class AgentLayout:
-    """
-    What the networks and the buffer need to know about the agents of an env.
-    Plain tuples only, so that it pickles with the model and compares with ``==``.
-
-    :param agents: agent names, in the env's ``possible_agents`` order
-    :param obs_dims: true observation size of each agent (observations are zero-padded to the largest)
-    :param act_dims: true action size of each agent (actions are padded to the largest): a Box's size, or the number of
-        sub-actions of a discrete action (1 for ``Discrete``, ``len(nvec)`` for ``MultiDiscrete``)
-    :param act_low: lower action bound of each agent, one tuple of ``act_dims[a]`` floats per agent (discrete: the
-        smallest action of each sub-action, gymnasium's ``start``)
-    :param act_high: upper action bound of each agent (discrete: the largest action of each sub-action)
-    :param state_dim: size of the global state
-    :param has_state: whether the state is the env's ``state()``, stored beside the observations; False where the
-        env has none, or its ``state()`` is exactly the joint observation (the concatenated true observations, in
-        agent order), which the buffer then rebuilds from the stored observations instead of storing it twice
-    :param act_nvec: for discrete actions, the number of choices of each sub-action of each agent (``Discrete(n)``:
-        ``(n,)``); empty for Box actions. The networks read a discrete action as one-hot blocks of
-        :attr:`n_choices` entries per sub-action (:attr:`act_width` in all)
-    :param act_scalar: for discrete actions, whether each agent's space is ``Discrete`` (the env takes an int)
-        rather than ``MultiDiscrete`` (an array)
-    """
-
-    agents: tuple[str, ...]
-    obs_dims: tuple[int, ...]
-    act_dims: tuple[int, ...]
-    act_low: tuple[tuple[float, ...], ...]
-    act_high: tuple[tuple[float, ...], ...]
-    state_dim: int
-    has_state: bool
-    act_nvec: tuple[tuple[int, ...], ...] = ()
-    act_scalar: tuple[bool, ...] = ()
-
-    @property
-    def n_agents(self) -> int:
-        return len(self.agents)
-
-    @property
-    def discrete(self) -> bool:
-        """Whether the agents' actions are discrete (``Discrete`` or ``MultiDiscrete``)."""
-        return bool(self.act_nvec)
-
-    @property
-    def n_choices(self) -> int:
-        """The one-hot block size of a discrete sub-action: the most choices of any (1 for Box actions)."""
-        return max((n for nvec in self.act_nvec for n in nvec), default=1)
-
-    @property
-    def act_width(self) -> int:
-        """The width of an action as the networks read it: the Box's size, or the one-hot blocks of discrete actions."""
-        return self.max_act_dim * self.n_choices if self.discrete else self.max_act_dim
-
-    @property
-    def max_obs_dim(self) -> int:
-        return max(self.obs_dims)
-
-    @property
-    def max_act_dim(self) -> int:
-        return max(self.act_dims)
-
-    def padded_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """
-        :return: action bounds shaped (n_agents, max_act_dim); padded entries are [-1, 1]
-        """
-        low = -np.ones((self.n_agents, self.max_act_dim), dtype=np.float32)
-        high = np.ones((self.n_agents, self.max_act_dim), dtype=np.float32)
-        for a, (lo, hi) in enumerate(zip(self.act_low, self.act_high, strict=True)):
-            low[a, : len(lo)] = lo
-            high[a, : len(hi)] = hi
-        return low, high
-
-    def width_mask(self) -> np.ndarray:
-        """
-        The mask of the actions as the critics read them, ``act_width`` wide (:meth:`entry_mask` is the env's).
-
-        :return: (n_agents, act_width) with 1 on each agent's real action entries (discrete: its real choices), 0 on
-            padding
-        """
-        mask = np.zeros((self.n_agents, self.act_width), dtype=np.float32)
-        for a, dim in enumerate(self.act_dims):
-            if not self.discrete:
-                mask[a, :dim] = 1.0
-                continue
-            for j, n in enumerate(self.act_nvec[a]):
-                mask[a, j * self.n_choices : j * self.n_choices + n] = 1.0
-        return mask
-
-    def action_mask(self) -> np.ndarray:
-        """Deprecated: :meth:`width_mask` (the name said neither which of the two masks it is)."""
-        warnings.warn("AgentLayout.action_mask() is deprecated: width_mask() (act_width wide) or entry_mask() "
-                      "(the env's max_act_dim entries).", DeprecationWarning, stacklevel=2)
-        return self.width_mask()
-
-    def entry_mask(self) -> np.ndarray:
-        """
-        The mask of the env's action entries, ``max_act_dim`` wide (:meth:`width_mask` is the critics').
-
-        :return: (n_agents, max_act_dim) True on each agent's real entries of the env's actions (Box entries or
-            discrete sub-actions), False on padding
-        """
-        return np.arange(self.max_act_dim) < np.asarray(self.act_dims)[:, None]
-
-    def padded_nvec(self) -> np.ndarray:
-        """
-        :return: (n_agents, max_act_dim) the choices of each discrete sub-action; 1 on padded sub-actions
-        """
-        nvec = np.ones((self.n_agents, self.max_act_dim), dtype=np.int64)
-        for a, choices in enumerate(self.act_nvec):
-            nvec[a, : len(choices)] = choices
-        return nvec
-
-    def describe(self) -> str:
-        if self.discrete:
-            actions = f"discrete actions {[list(n) for n in self.act_nvec]}"
-        else:
-            actions = f"action sizes {list(self.act_dims)}"
-        return (
-            f"{self.n_agents} agents {list(self.agents)}, observation sizes {list(self.obs_dims)}, "
-            f"{actions}, state size {self.state_dim}"
-        )
-
-    def env_action(self, agent: int, row: np.ndarray) -> Any:
-        """
-        One agent's action as its env takes it.
-
-        :param agent: the agent's index
-        :param row: its padded action (``max_act_dim`` entries)
-        :return: the Box action, the ``Discrete`` int, or the ``MultiDiscrete`` array
-        """
-        dim = self.act_dims[agent]
-        if not self.discrete:
-            return row[:dim]
-        if self.act_scalar[agent]:
-            return int(row[0])
-        return row[:dim].astype(np.int64)
-
-    @classmethod
-    def from_env(cls, env: ParallelEnv, observations: dict[str, Any] | None = None) -> "AgentLayout":
-        """
-        Read the layout off a parallel env (reset it first: some envs build their spaces lazily).
-
-        :param env: a PettingZoo parallel env, already reset
-        :param observations: what its reset returned (to tell whether its state is the joint observation)
-        :return: the layout
-        """
-        agents = tuple(env.possible_agents)
-        obs_dims, act_dims, act_low, act_high = [], [], [], []
-        act_nvec, act_scalar = [], []
-        kinds = {agent: _action_kind(agent, env.action_space(agent)) for agent in agents}
-        if len(set(kinds.values())) > 1:
-            raise TypeError(
-                f"The agents' actions mix Box and discrete spaces ({ {a: str(env.action_space(a)) for a in agents} }); "
-                "all agents need continuous Box actions, or all discrete (Discrete / MultiDiscrete) ones."
-            )
-        for agent in agents:
-            obs_dims.append(_obs_dim(agent, env.observation_space(agent)))
-            act_space = env.action_space(agent)
-            if kinds[agent] == "discrete":
-                scalar = isinstance(act_space, spaces.Discrete)
-                nvec = (int(act_space.n),) if scalar else tuple(int(n) for n in np.asarray(act_space.nvec).ravel())
-                start = np.atleast_1d(np.asarray(act_space.start)).ravel()
-                act_dims.append(len(nvec))
-                act_low.append(tuple(float(x) for x in start))
-                act_high.append(tuple(float(x + n - 1) for x, n in zip(start, nvec, strict=True)))
-                act_nvec.append(nvec)
-                act_scalar.append(scalar)
-                continue
-            if len(act_space.shape) != 1:
-                raise TypeError(
-                    f"Agent {agent!r} has action shape {act_space.shape}; 1-D Box spaces are needed. Flatten them "
-                    "first (e.g. `supersuit.flatten_v0`)."
-                )
-            if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
-                raise ValueError(f"Agent {agent!r} has unbounded actions {act_space}; finite bounds are needed.")
-            act_dims.append(int(act_space.shape[0]))
-            act_low.append(tuple(float(x) for x in act_space.low))
-            act_high.append(tuple(float(x) for x in act_space.high))
-        state = _env_state(env)
-        has_state = state is not None and not _state_is_joint_observation(env, state, observations)
-        state_dim = int(np.prod(state.shape)) if state is not None else int(sum(obs_dims))
-        return cls(
-            agents,
-            tuple(obs_dims),
-            tuple(act_dims),
-            tuple(act_low),
-            tuple(act_high),
-            state_dim,
-            has_state,
-            tuple(act_nvec),
-            tuple(act_scalar),
-        )
-
-    def vec_action_space(self) -> spaces.Space:
-        """
-        The VecEnv's action space, which holds every agent's (padded) action: a Box over all agents' bounds,
-        ``Discrete`` of the most choices where every agent's space is ``Discrete``, else ``MultiDiscrete``.
-        """
-        low, high = self.padded_bounds()
-        if not self.discrete:
-            return spaces.Box(low=low.min(axis=0), high=high.max(axis=0), dtype=np.float32)
-        # over the real sub-actions only: a padded one has no choices of its own (its bounds are placeholders)
-        real = self.entry_mask()
-        start = np.where(real, low, np.inf).min(axis=0).astype(np.int64)
-        nvec = np.where(real, high, -np.inf).max(axis=0).astype(np.int64) - start + 1
-        if all(self.act_scalar):
-            return spaces.Discrete(int(nvec[0]), start=int(start[0]))
-        return spaces.MultiDiscrete(nvec, start=start)
-
-
-def _action_kind(agent: str, space: spaces.Space) -> str:
-    """``"box"`` or ``"discrete"``; a clear error for any other action space."""
-    if isinstance(space, spaces.Box):
-        return "box"
-    if isinstance(space, spaces.Discrete) or (isinstance(space, spaces.MultiDiscrete) and np.asarray(space.nvec).ndim == 1):
-        return "discrete"
-    raise TypeError(
-        f"Agent {agent!r} has action space {space}; these algorithms take Box, Discrete or 1-D MultiDiscrete actions."
-    )
-
-
-def _obs_dim(agent: str, space: spaces.Space) -> int:
-    """The size of a flat Box observation; a clear error for any other observation space."""
-    if not isinstance(space, spaces.Box):
-        raise TypeError(
-            f"Agent {agent!r} has observation space {space}; a flat Box is needed (Dict and Tuple "
-            "observations are not supported). Flatten it first, e.g. with "
-            "`supersuit.flatten_v0` or `gymnasium.spaces.flatten`."
-        )
-    if len(space.shape) != 1:
-        raise TypeError(
-            f"Agent {agent!r} has observation shape {space.shape}; 1-D Box spaces are needed. Flatten them first "
-            "(e.g. `supersuit.flatten_v0`)."
-        )
-    return int(space.shape[0])
-
-
-def _state_is_joint_observation(env: ParallelEnv, state: np.ndarray, observations: dict[str, Any] | None) -> bool:
-    """
-    Whether ``env.state()`` is exactly the concatenation of the agents' observations: as the env declares it
-    (``state_is_joint_observation``, e.g. the paper's scenarios), or, for mpe2's envs (whose ``state()`` is built so),
-    as the first observations show.
-    """
-    unwrapped = getattr(env, "unwrapped", env)
-    declared = getattr(unwrapped, "state_is_joint_observation", None)
-    if declared is not None:
-        return bool(declared)
-    if not type(unwrapped).__module__.startswith("mpe2") or observations is None:
-        return False
-    joint = [np.asarray(observations[agent], dtype=np.float32).ravel() for agent in env.possible_agents]
-    return bool(np.array_equal(np.concatenate(joint), state))
-
-
-def _env_state(env: ParallelEnv) -> np.ndarray | None:
-    """The env's global ``state()``, or None where the env does not provide one."""
-    try:
-        return np.asarray(env.state(), dtype=np.float32).ravel()
-    except (NotImplementedError, AttributeError):
-        return None
 
 
 class MultiAgentVecEnv(VecEnv):
@@ -631,46 +372,6 @@ def _truncate_monitor(monitor_file: str, rows: int) -> int:
     return rows
 
 
-def _set_dict(obj: Any, state: dict[str, Any]) -> None:
-    obj.__dict__.update(state)
-
-
-def _new_surface(size: tuple[int, int]) -> Any:
-    import pygame
-
-    return pygame.Surface(size)
-
-
-def _new_font(path: str, size: float) -> Any:
-    import pygame.freetype
-
-    pygame.freetype.init()
-    return pygame.freetype.Font(path, size)
-
-
-class _AsIsPickler(cloudpickle.Pickler):
-    """
-    Pickles objects with their attributes as they are. gymnasium's ``EzPickle`` (mpe2's envs and PettingZoo's
-    wrappers use it) pickles only the constructor's arguments, so an unpickled env would be a new one, reset.
-    """
-
-    def reducer_override(self, obj: Any) -> Any:
-        # mpe2's envs keep a drawing surface and a font even without rendering: rebuilt from their sizes and file
-        if type(obj).__module__.startswith("pygame") and type(obj).__name__ == "Surface":
-            return _new_surface, (obj.get_size(),)
-        if type(obj).__module__.startswith("pygame") and type(obj).__name__ == "Font":
-            return _new_font, (obj.path, obj.size)
-        if isinstance(obj, EzPickle) and not isinstance(obj, type):
-            return copyreg.__newobj__, (type(obj),), obj.__dict__, None, None, _set_dict  # type: ignore[attr-defined]
-        return super().reducer_override(obj)
-
-
-def _dumps_as_is(obj: Any) -> bytes:
-    file = io.BytesIO()
-    _AsIsPickler(file).dump(obj)
-    return file.getvalue()
-
-
 def _is_wrapped(env: Any, wrapper_class: type) -> bool:
     """Whether ``wrapper_class`` is among the wrappers of ``env`` (PettingZoo's wrappers keep the inner env in ``env``)."""
     while env is not None:
@@ -712,96 +413,3 @@ def _check_parallel_env(env: Any) -> ParallelEnv:
             "`observation_space(agent)`, `action_space(agent)`) is needed."
         )
     return env
-
-
-def _supersuit_parallel_envs(venv: Any) -> list[ParallelEnv] | None:
-    """
-    The parallel envs inside a vec env built with SuperSuit's ``pettingzoo_env_to_vec_env_v1`` (and optionally
-    ``concat_vec_envs_v1(..., base_class="stable_baselines3")``), or None if ``venv`` is not one.
-    """
-    if hasattr(venv, "possible_agents"):
-        return None  # a SuperSuit wrapper of a ParallelEnv (e.g. `black_death_v3(env)`) is a ParallelEnv itself
-    inner = venv
-    if type(inner).__module__.startswith("supersuit") and type(inner).__name__ == "SB3VecEnvWrapper":
-        inner = inner.venv
-    module = type(inner).__module__
-    if not module.startswith("supersuit"):
-        return None
-    if hasattr(inner, "par_env"):  # a single MarkovVectorEnv
-        return [inner.par_env]
-    if hasattr(inner, "vec_envs"):  # ConcatVecEnv of MarkovVectorEnvs
-        envs = []
-        for sub in inner.vec_envs:
-            if not hasattr(sub, "par_env"):
-                raise TypeError(
-                    f"The SuperSuit vec env holds a {type(sub).__name__}, not an env made by "
-                    "`pettingzoo_env_to_vec_env_v1`; pass the PettingZoo ParallelEnv itself instead."
-                )
-            envs.append(sub.par_env)
-        return envs
-    raise TypeError(
-        f"Got SuperSuit's {type(inner).__name__} (multiprocess vec envs: `num_cpus` > 1); its env copies live in "
-        "other processes and their global state cannot be read. Use `num_cpus=0` or pass the ParallelEnv itself, "
-        "e.g. `sb3_marl.envs.make_vec_env(env, n_copies=4)`."
-    )
-
-
-def _returning(env: ParallelEnv) -> ParallelEnvFactory:
-    """A factory that returns ``env`` itself."""
-    return lambda: env
-
-
-def to_multiagent_vec_env(
-    env: Any,
-    n_copies: int = 1,
-    seed: int | None = None,
-    monitor_file: str | None = None,
-    monitor_keep_rows: int | None = None,
-    check_finite: bool = True,
-) -> MultiAgentVecEnv:
-    """
-    Turn what a user passes as an env into a :class:`MultiAgentVecEnv`.
-
-    :param env: a PettingZoo ``ParallelEnv``, a factory returning one, a SuperSuit vec env of one
-        (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), n, base_class="stable_baselines3")``),
-        or a :class:`MultiAgentVecEnv` (returned as is)
-    :param n_copies: number of env copies, for a ParallelEnv or a factory
-    :param seed: if given, the copies are seeded ``seed, seed + 1, ...`` at their first reset. Without it, copies of
-        one env object each draw a seed from the OS (copied, they would share the original's random stream)
-    :param monitor_keep_rows: continue the monitor file after its first rows (see :class:`MultiAgentVecEnv`)
-    :param check_finite: refuse non-finite observations, states, rewards and actions (see :class:`MultiAgentVecEnv`);
-        a ready :class:`MultiAgentVecEnv` keeps its own setting
-    :param monitor_file: write finished episodes to this CSV (see :class:`MultiAgentVecEnv`); not accepted
-        with a ready :class:`MultiAgentVecEnv`
-    :return: the vec env
-    """
-    if n_copies < 1:
-        raise ValueError(f"n_copies (the number of env copies) must be at least 1, got {n_copies}.")
-    if isinstance(env, VecEnvWrapper) and not type(env).__module__.startswith("supersuit"):
-        raise TypeError(
-            f"Got the VecEnv wrapper {type(env).__name__}; wrappers over the multi-agent VecEnv are not supported "
-            "(they would treat each agent as an env). Pass the unwrapped env."
-        )
-    if isinstance(env, MultiAgentVecEnv):
-        if monitor_file is not None:
-            raise ValueError("monitor_file applies to a new VecEnv; got a ready MultiAgentVecEnv.")
-        venv = env
-    elif (par_envs := _supersuit_parallel_envs(env)) is not None:
-        venv = MultiAgentVecEnv([_returning(e) for e in par_envs], monitor_file, monitor_keep_rows, check_finite)
-    elif isinstance(env, VecEnv):
-        raise TypeError(
-            f"Got the single-agent VecEnv {type(env).__name__}; a PettingZoo ParallelEnv (or a SuperSuit vec env of "
-            "one) is needed."
-        )
-    elif callable(env) and not hasattr(env, "possible_agents"):
-        venv = MultiAgentVecEnv([env] * n_copies, monitor_file, monitor_keep_rows, check_finite)
-    else:
-        env = _check_parallel_env(env)
-        copies = [env] + [cloudpickle.loads(cloudpickle.dumps(env)) for _ in range(n_copies - 1)]
-        venv = MultiAgentVecEnv([_returning(e) for e in copies], monitor_file, monitor_keep_rows, check_finite)
-        if seed is None and n_copies > 1:
-            # The copies carry the original's random generator state: give each its own stream.
-            seed = int(np.random.SeedSequence().generate_state(1)[0])
-    if seed is not None:
-        venv.seed(seed)
-    return venv

@@ -5,8 +5,9 @@ Importing this package registers every scenario name (``"predator-prey"``, ``"sp
 import on the first lookup, so ``MADDPG("MlpPolicy", "spread-3a")`` works without importing it first.
 """
 
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.env_util import list_envs, make_env, make_vec_env, register_env
-from sb3_marl.common.vec_env import AgentLayout, MultiAgentVecEnv
+from sb3_marl.common.vec_env import MultiAgentVecEnv
 from sb3_marl.envs.registry import make_mpe2_env, make_scenario, mpe2_env_ids, register_all
 
 register_all()

@@ -6,10 +6,11 @@ import torch as th
 from torch import nn
 
 from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
+from sb3_marl.common.agent_groups import AgentGroups
+from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
 from sb3_marl.common.sequence_policies import SequencePolicy
-from sb3_marl.common.torch_layers import AgentGroups, full_precision
-from sb3_marl.common.vec_env import AgentLayout
+from sb3_marl.common.torch_layers import full_precision
 
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
 
