@@ -69,6 +69,26 @@ def test_critic_matches_per_agent_loop(mode, n_critics):
         th.testing.assert_close(grad[agent], expected[agent])
 
 
+@pytest.mark.parametrize("mode", ["joint", "own", "local"])
+@pytest.mark.parametrize("shared", [False, True])
+def test_first_critic_alone_equals_the_first_of_all(mode, shared):
+    """The actor step's first critics (``first_only``, as TD3's ``q1_forward``) compute what all critics give first."""
+    from sb3_marl.common.agent_groups import AgentGroups
+
+    layout = make_vec_env(tag).layout
+    groups = AgentGroups.from_agents(layout.agents) if shared else None
+    critic = MultiAgentCritic(layout, mode, [16, 16], nn.ReLU, n_critics=2, groups=groups)
+    obs, state, actions, policy_actions = _inputs(layout)
+    for pi in (None, policy_actions):
+        first = critic(obs, state, actions, policy_actions=pi, first_only=True)
+        every = critic(obs, state, actions, policy_actions=pi)
+        assert first.shape == (1, layout.n_agents, state.shape[0])
+        assert th.equal(first[0], every[0])
+    grad_first = th.autograd.grad(critic(obs, state, actions, policy_actions, first_only=True).sum(), policy_actions)[0]
+    grad_every = th.autograd.grad(critic(obs, state, actions, policy_actions)[0].sum(), policy_actions)[0]
+    th.testing.assert_close(grad_first, grad_every, rtol=0, atol=1e-6)
+
+
 class _BatchNormReLU(nn.Module):
     """A user's activation: batch norm over the features (every agent's rows together), then ReLU."""
 

@@ -130,6 +130,8 @@ class MultiAgentCritic(AgentNetwork):
         self.n_agents, self.act_width, self.state_dim = n, a, s
         groups = groups or AgentGroups.separate(n)
         self.grouping = AgentGrouping(groups, n_critics, agent_id and groups.shared)
+        # The first critic of each agent alone (the actor step's, as TD3's q1_forward): its own stacking indices
+        self.first_grouping = AgentGrouping(groups, 1, agent_id and groups.shared) if n_critics > 1 else None
         ids = self.grouping.id_dim
         n_weights = n_critics * groups.n_groups
         shared_dim, own_dim = {"joint": (s + n * a, ids), "own": (s, a + ids), "local": (0, o + a + ids)}[critic_input]
@@ -145,18 +147,23 @@ class MultiAgentCritic(AgentNetwork):
         self.register_buffer("_critic_index", th.arange(n_critics).repeat_interleave(n), persistent=False)
         self.register_buffer("_group_index", th.as_tensor(groups.group_of)[agent_index], persistent=False)
 
-    def _own_action_weight(self) -> th.Tensor:
-        """(n_critics * n_agents, act_width, out): the rows of the joint input's weight that read each critic's own action."""
+    def _own_action_weight(self, n_critics: int) -> th.Tensor:
+        """
+        (n_critics * n_agents, act_width, out): the rows of the joint input's weight that read each critic's own
+        action, for the first ``n_critics`` critics of each agent.
+        """
         assert self.input_layer.shared_weight is not None  # the joint input (the only caller) is all shared
         weight = self.input_layer.shared_weight[self.state_dim :]  # (n_agents * act_width, n_weights, out)
         n, out = self.n_agents, weight.shape[-1]
         # Rows of agent a's action, columns of a's critic c (its group's): (n_critics * n_agents, act_width, out)
         weight = weight.view(n, self.act_width, self.n_critics, self.grouping.groups.n_groups, out)
-        return weight[self._agent_index, :, self._critic_index, self._group_index]
+        rows = n_critics * n
+        return weight[self._agent_index[:rows], :, self._critic_index[:rows], self._group_index[:rows]]
 
-    def _per_critic(self, x: th.Tensor) -> th.Tensor:
+    @staticmethod
+    def _per_critic(x: th.Tensor, n_critics: int) -> th.Tensor:
         """(n_agents, ...) -> (n_critics * n_agents, ...): each agent's input for each of its critics."""
-        return x if self.n_critics == 1 else x.repeat(self.n_critics, *([1] * (x.dim() - 1)))
+        return x if n_critics == 1 else x.repeat(n_critics, *([1] * (x.dim() - 1)))
 
     def forward(
         self,
@@ -164,6 +171,7 @@ class MultiAgentCritic(AgentNetwork):
         state: th.Tensor,
         actions: th.Tensor,
         policy_actions: th.Tensor | None = None,
+        first_only: bool = False,
     ) -> th.Tensor:
         """
         :param obs: (n_agents, batch, obs_dim)
@@ -172,36 +180,40 @@ class MultiAgentCritic(AgentNetwork):
             actions one-hot)
         :param policy_actions: (n_agents, batch, act_width) or None. If given, critic a evaluates agent a's action
             ``policy_actions[a]`` with the other agents' actions from ``actions`` (the MADDPG actor step)
-        :return: (n_critics, n_agents, batch)
+        :param first_only: compute each agent's first critic only (the actor step's, as TD3's ``q1_forward``)
+        :return: (n_critics, n_agents, batch), or (1, n_agents, batch) with ``first_only``
         """
-        batch, grouping = state.shape[0], self.grouping
+        batch = state.shape[0]
+        n_critics = 1 if first_only else self.n_critics
+        grouping = self.first_grouping if first_only and self.first_grouping is not None else self.grouping
+        # the weights of the first critics: the first n_groups of each layer's (critic-major)
+        n = grouping.groups.n_groups if n_critics < self.n_critics else None
         if self.critic_input == "joint":
             joint = th.cat([state, actions.transpose(0, 1).reshape(batch, -1)], dim=1)
             # With shared critics, the own part of the input is each agent's one-hot id
-            no_features = state.new_zeros(self.n_critics * self.n_agents, batch, 0)
+            no_features = state.new_zeros(n_critics * self.n_agents, batch, 0)
             ids = grouping.stack(grouping.with_id(no_features)) if grouping.id_dim else None
-            hidden = self.input_layer(joint, ids, repeat=grouping.size)
+            hidden = self.input_layer(joint, ids, repeat=grouping.size, n=n)
             if policy_actions is not None:
                 # Replace each critic's own entry of the joint action: W (u with u_a -> pi_a) = W u + W_a (pi_a - u_a).
-                change = self._per_critic(policy_actions - actions)
+                change = self._per_critic(policy_actions - actions, n_critics)
                 if grouping.identity:
-                    hidden = th.baddbmm(hidden, change, self._own_action_weight())
+                    hidden = th.baddbmm(hidden, change, self._own_action_weight(n_critics))
                 else:
-                    hidden = hidden + grouping.stack(th.bmm(change, self._own_action_weight()))
+                    hidden = hidden + grouping.stack(th.bmm(change, self._own_action_weight(n_critics)))
         else:
             own_actions = actions if policy_actions is None else policy_actions
             if self.critic_input == "own":
-                own = grouping.stack(grouping.with_id(self._per_critic(own_actions)))
-                hidden = self.input_layer(state, own, repeat=grouping.size)
+                own = grouping.stack(grouping.with_id(self._per_critic(own_actions, n_critics)))
+                hidden = self.input_layer(state, own, repeat=grouping.size, n=n)
             else:
-                return self.local_values(self._per_critic(th.cat([obs, own_actions], dim=2))).view(
-                    self.n_critics, self.n_agents, batch
-                )
-        return grouping.unstack(self._rest(hidden)).view(self.n_critics, self.n_agents, batch)
+                pairs = self._per_critic(th.cat([obs, own_actions], dim=2), n_critics)
+                hidden = self.input_layer(None, grouping.stack(grouping.with_id(pairs)), n=n)
+        return grouping.unstack(self._rest(hidden, n)).view(n_critics, self.n_agents, batch)
 
-    def _rest(self, hidden: th.Tensor) -> th.Tensor:
-        """The layers after the first: (groups, batch, first width) -> (groups, batch, 1)."""
-        return self.body(self.activation(hidden)) if self.body is not None else hidden
+    def _rest(self, hidden: th.Tensor, n: int | None = None) -> th.Tensor:
+        """The layers after the first: (groups, batch, first width) -> (groups, batch, 1) (the first ``n`` groups')."""
+        return self.body(self.activation(hidden), n) if self.body is not None else hidden
 
     def local_values(self, inputs: th.Tensor) -> th.Tensor:
         """

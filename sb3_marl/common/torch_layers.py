@@ -1,5 +1,6 @@
 """Agent-batched layers: one module holds the weights of every agent, applied with batched matmuls."""
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Mapping
@@ -74,12 +75,15 @@ class AgentLinear(nn.Module):
         _uniform_fan_in_(self.weight, in_features)
         _uniform_fan_in_(self.bias, in_features)
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, n: int | None = None) -> th.Tensor:
         """
-        :param x: (n_groups, batch, in_features)
-        :return: (n_groups, batch, out_features)
+        :param x: (n_groups, batch, in_features), or (n, batch, in_features)
+        :param n: apply the first ``n`` groups' weights only (None: all)
+        :return: (n_groups or n, batch, out_features)
         """
-        return th.baddbmm(self.bias, x, self.weight)
+        if n is None:
+            return th.baddbmm(self.bias, x, self.weight)
+        return th.baddbmm(self.bias[:n], x, self.weight[:n])
 
     def extra_repr(self) -> str:
         return f"n_groups={self.n_groups}, in_features={self.in_features}, out_features={self.out_features}"
@@ -109,10 +113,15 @@ class AgentMlp(nn.Module):
         self.layers = nn.ModuleList(AgentLinear(n_groups, i, o) for i, o in itertools.pairwise(sizes))
         self.activation = activation_fn()
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, n: int | None = None) -> th.Tensor:
+        """
+        :param x: (n_groups, batch, in_dim), or (n, batch, in_dim)
+        :param n: apply the first ``n`` groups' weights only (None: all)
+        :return: (n_groups or n, batch, out_dim)
+        """
         for layer in self.layers[:-1]:
-            x = self.activation(layer(x))
-        return full_precision(self.layers[-1], x)  # fp32 values under bf16 autocast
+            x = self.activation(layer(x, n))
+        return full_precision(functools.partial(self.layers[-1], n=n), x)  # fp32 values under bf16 autocast
 
 
 class AgentCriticInput(nn.Module):
@@ -153,23 +162,26 @@ class AgentCriticInput(nn.Module):
         out = x @ self.shared_weight.view(x.shape[1], -1)  # (batch, n_groups * out)
         return out.view(batch, self.n_groups, self.out_features).transpose(0, 1)
 
-    def forward(self, shared: th.Tensor | None, own: th.Tensor | None, repeat: int = 1) -> th.Tensor:
+    def forward(self, shared: th.Tensor | None, own: th.Tensor | None, repeat: int = 1, n: int | None = None) -> th.Tensor:
         """
         :param shared: (batch, shared_dim) or None when ``shared_dim`` is 0
-        :param own: (n_groups, repeat * batch, own_dim) or None when ``own_dim`` is 0
+        :param own: (n_groups, repeat * batch, own_dim), or (n, ...), or None when ``own_dim`` is 0
         :param repeat: how many rows of ``own`` (agents stacked along the batch) each shared row serves
-        :return: (n_groups, repeat * batch, out)
+        :param n: apply the first ``n`` groups' weights only (None: all)
+        :return: (n_groups or n, repeat * batch, out)
         """
+        bias = self.bias if n is None else self.bias[:n]
+        own_weight = self.own_weight if n is None or self.own_weight is None else self.own_weight[:n]
         if shared is None:
-            assert own is not None and self.own_weight is not None, "an input needs a shared or an own part"
-            return th.baddbmm(self.bias, own, self.own_weight)
-        out = self.shared(shared) + self.bias
+            assert own is not None and own_weight is not None, "an input needs a shared or an own part"
+            return th.baddbmm(bias, own, own_weight)
+        out = (self.shared(shared) if n is None else self.shared(shared)[:n]) + bias
         if repeat > 1:
             out = out.repeat(1, repeat, 1)
         if own is None:
             return out
-        assert self.own_weight is not None, "an own input part needs own_dim > 0"
-        return th.baddbmm(out, own, self.own_weight)
+        assert own_weight is not None, "an own input part needs own_dim > 0"
+        return th.baddbmm(out, own, own_weight)
 
 
 class AgentLayerNorm(nn.Module):

@@ -23,8 +23,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     Multi-agent TD3 (Ackermann et al., 2019): ``n_critics`` critics per agent with the minimum of their targets in
     the TD target, clipped Gaussian noise on the target policies' actions, and the actors (and all target networks)
     updated once every ``policy_delay`` critic updates. In agent a's actor update only a's action comes from its
-    current policy, the others' come from the buffer, judged by a's first critic. All agents' networks are updated
-    in one batched call.
+    current policy, the others' come from the buffer, judged by a's first critic alone (TD3's ``q1_forward``: the
+    other critics are not evaluated). All agents' networks are updated in one batched call.
 
     This is the family's general algorithm, as SB3's TD3 is DDPG's: MADDPG is MATD3 with one critic, no target
     smoothing and no delay; MADDPG-L and IDDPG change the critic input as well; FACMAC changes the losses.
@@ -230,7 +230,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
             first critic), and the number of per-agent losses it sums
         """
         policy_actions, penalty = self._policy_actions(data)
-        q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions)[0]
+        q_policy = self.critic(data.observations, data.states, data.actions, policy_actions=policy_actions, first_only=True)[0]
         return self._with_penalty(-q_policy.mean(dim=1).sum(), penalty), q_policy.shape[0]
 
     def _policy_actions(self, data: MultiAgentReplayBufferSamples) -> tuple[th.Tensor, th.Tensor | None]:
