@@ -1,4 +1,5 @@
-"""Env construction, as SB3's ``env_util``: env names -> PettingZoo parallel envs, and :func:`make_vec_env`.
+"""Env construction, as SB3's ``env_util``: env names -> PettingZoo parallel envs, :func:`make_vec_env`, and
+:func:`to_multiagent_vec_env` (every form of env a user passes, SuperSuit's vec envs included -> the VecEnv).
 
 The name registry lives here, empty: the packages that provide envs fill it with :func:`register_env`. A package
 can also be named with :func:`register_env_module`, to be imported on the first name lookup only, so that the
