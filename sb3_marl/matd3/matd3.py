@@ -185,11 +185,11 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         networks = {"actor": self.actor, "critic": self.critic}
         self._grad_clippers = {} if clip is None else {name: AgentGradClipper(net, clip) for name, net in networks.items()}
         # Batch norm's running statistics (a user's layers: none of ours has them) are copied to the targets, as TD3
-        # does, so that the targets in evaluation mode normalise with the statistics of the data
-        self._running_stats = [
-            (get_parameters_by_name(online, ["running_"]), get_parameters_by_name(target, ["running_"]))
-            for online, target in ((self.actor, self.actor_target), (self.critic, self.critic_target))
-        ]
+        # does, so that the targets in evaluation mode normalise with the statistics of the data; only the networks
+        # that have them are listed, so the default update loops over nothing
+        pairs = ((self.actor, self.actor_target), (self.critic, self.critic_target))
+        stats = [tuple(get_parameters_by_name(module, ["running_"]) for module in pair) for pair in pairs]
+        self._running_stats = [(online, target) for online, target in stats if online]
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_update_values", "_grad_clippers", "_running_stats"]
@@ -331,8 +331,7 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
                 soft_update(critic_params, critic_target_params, self.tau)
                 soft_update(actor_params, actor_target_params, self.tau)
                 for stats, target_stats in self._running_stats:
-                    if stats:
-                        polyak_update(stats, target_stats, 1.0)
+                    polyak_update(stats, target_stats, 1.0)
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
