@@ -30,3 +30,10 @@ claims:
   x: maddpg_lstm
   y: maddpg
   env: tunnel
+- id: fig10-maddpg_l
+  finding: null
+  text: "The paper's remark: MADDPG-L performs similarly to MADDPG, with a faster convergence rate (tested as MADDPG-L
+    > MADDPG: the curve score measures the faster convergence; the final score the remark expects inconclusive)"
+  x: maddpg_l
+  y: maddpg
+  env: tunnel

@@ -42,3 +42,17 @@ claims:
   x: maddpg_l
   y: maddpg
   env: simple-tunnel-6a
+- id: fig11-maddpg_l-3a
+  finding: null
+  text: "The paper's remark: MADDPG-L performs similarly to MADDPG, with a faster convergence rate (tested as MADDPG-L
+    > MADDPG: the curve score measures the faster convergence; the final score the remark expects inconclusive)"
+  x: maddpg_l
+  y: maddpg
+  env: simple-tunnel-3a
+- id: f2-simple-tunnel-6a
+  finding: 2
+  text: "The LSTM actor's edge over MADDPG vanishes with 6 agents (tested as MADDPG-LSTMactor > MADDPG, which the
+    finding expects inconclusive)"
+  x: maddpg_lstm
+  y: maddpg
+  env: simple-tunnel-6a
