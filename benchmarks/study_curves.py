@@ -8,6 +8,8 @@ Per env and cell (IQM over the seeds at each evaluation, as in the report's figu
 
 - ``start``: the mean greedy evaluation before the first update (steps <= ``learning_starts``), overall and per seed;
 - ``IQM min``: the lowest point of the IQM curve and its step; ``worst eval``: each seed's lowest evaluation;
+- ``IQM max``: the highest point of the IQM curve and its step, the first step by which the curve has risen half of
+  the way from its start to that point (how fast it converges), and where the curve ends;
 - ``best eval after start``: the best single evaluation once updates have begun;
 - ``last half``: the mean of the IQM curve over the second half of the budget, and its slope per 100k steps.
 
@@ -53,6 +55,10 @@ def main() -> None:
             print(f"  start {returns[:, ~started].mean():.0f}, per seed {np.round(returns[:, ~started].mean(axis=1))}")
             low = int(iqm[label].argmin())
             print(f"  IQM min {iqm[label][low]:.0f} at {steps[low]}; worst eval per seed {np.round(returns.min(axis=1))}")
+            high = int(iqm[label].argmax())
+            start = iqm[label][~started].mean()
+            half = steps[int(np.argmax(iqm[label] >= (start + iqm[label][high]) / 2))]
+            print(f"  IQM max {iqm[label][high]:.0f} at {steps[high]}; half its rise by {half}; last {iqm[label][-1]:.0f}")
             print(f"  best eval after start {returns[:, started].max():.0f}")
             print(f"  last half: mean IQM {iqm[label][late].mean():.0f}, slope {slope:+.0f} per 100k steps")
         if args.compare and all(label in iqm for label in args.compare):
