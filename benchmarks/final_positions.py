@@ -20,16 +20,24 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl.envs.registry import make_scenario
+from sb3_marl.envs.scenarios._base import ArenaParallelEnv
 from sb3_marl.envs.scenarios._world import entity_positions
 from sb3_marl.zoo import ALGOS
 
 
-def final_positions(model, env, episodes: int, seed: int, radius: float) -> tuple[float, float, float, float]:
+def final_positions(
+    model: BaseAlgorithm, env: ArenaParallelEnv, episodes: int, seed: int, radius: float
+) -> tuple[float, float, float, float]:
     """
     Play ``episodes`` greedy episodes of ``model`` in ``env``.
 
+    :param model: a trained model of ``env``
+    :param env: a tunnel or simple-tunnel scenario
+    :param episodes: how many episodes
+    :param seed: the first episode's reset seed
     :param radius: a distance the reward counts is "on target" below it
     :return: at the last step, averaged over the episodes: the team return, the number of agents on their target's
         side of ``y = 0``, the mean of the distances the reward counts, and how many of them are below ``radius``
