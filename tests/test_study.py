@@ -232,6 +232,31 @@ def test_a_marker_left_by_a_dead_host_is_reclaimed(tmp_path, monkeypatch):
     assert len(beats) >= 3, beats
 
 
+def test_status_counts_each_runs_progress_and_a_running_runs_own_rate(tmp_path, capsys):
+    """A running run is as far as its last evaluation, at its measured rate; an interrupted one at its checkpoint."""
+    study_file = tmp_path / "one.yml"
+    study_file.write_text(yaml.safe_dump({**TINY_STUDY, "cells": TINY_STUDY["cells"][:1], "claims": []}))
+    study = load_study(str(study_file))
+    running, interrupted = tasks(study, tmp_path)
+    for task in (running, interrupted):
+        task.run_folder.mkdir(parents=True)
+    np.savez(running.run_folder / "evaluations.npz", timesteps=np.array([100, 200]), results=np.zeros((2, 2)))
+    (running.run_folder / "checkpoint_100_steps.ckpt").touch()
+    live = {"host": socket.gethostname(), "pid": os.getpid(), "started": time.time() - 100.0, "resumed_from": 0}
+    running.marker("running").write_text(json.dumps(live))
+    (interrupted.run_folder / "checkpoint_100_steps.ckpt").touch()
+    result = status(study, tmp_path, workers=1)
+    assert result["runs"] == {"maddpg/spread-3a/seed_0": "running", "maddpg/spread-3a/seed_1": "missing"}
+    assert result["progress"] == {"maddpg/spread-3a/seed_0": 200, "maddpg/spread-3a/seed_1": 100}
+    # about 2 steps/s (200 steps in 100 s) for both: 100 steps left for one, 200 for the other
+    assert result["steps_per_s"]["maddpg/spread-3a"] == pytest.approx(2.0, rel=0.05)
+    assert result["remaining_hours"] * 3600 == pytest.approx(100 / 2 + 200 / 2, rel=0.05)
+    capsys.readouterr()
+    assert main(["status", str(study_file), "--folder", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "running  maddpg/spread-3a/seed_0  (200 of 300 env steps)" in printed
+    assert "missing  maddpg/spread-3a/seed_1  (100 of 300 env steps)" in printed
+
 def _slurm_is_up() -> bool:
     import shutil
     import subprocess

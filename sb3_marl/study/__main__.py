@@ -87,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "status":
         result = status(study, folder, args.workers, args.max_retries)
         for run, state in result["runs"].items():
-            print(f"{state:8s} {run}")
+            steps = result["progress"][run]
+            print(f"{state:8s} {run}" + (f"  ({steps:,} of {study.n_timesteps:,} env steps)" if state != "done" else ""))
         print(json.dumps({key: result[key] for key in ("counts", "steps_per_s", "remaining_hours")}, indent=1))
         return 0
     paths = write_report(study, folder, args.reps)

@@ -3,10 +3,11 @@
 Layout: ``<folder>/study.json`` (the budget the results are of), and per cell and seed the zoo log folder
 ``<folder>/<label>/<env>/seed_<seed>/``, whose run is ``<algo>/<env>_1/`` exactly as ``python -m sb3_marl.train``
 writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.running`` (host and pid of the process
-training it, rewritten every ``HEARTBEAT_S`` seconds while it trains), ``.done`` (the wall time and env steps of the
-process that finished it: a resumed run's last part, from ``resumed_from``) and ``.failures`` (how many times it
-failed, the last error). The small results of a run (``.done``, ``evaluations.npz``, ``monitor.csv``, the config
-files) are what a repository keeps; models and checkpoints are not needed once a run is done.
+training it, when it started and from which step; rewritten every ``HEARTBEAT_S`` seconds while it trains),
+``.done`` (the wall time and env steps of the process that finished it: a resumed run's last part, from
+``resumed_from``) and ``.failures`` (how many times it failed, the last error). The small results of a run
+(``.done``, ``evaluations.npz``, ``monitor.csv``, the config files) are what a repository keeps; models and
+checkpoints are not needed once a run is done.
 
 ``run`` is idempotent: finished runs are skipped; interrupted ones resume from their latest training checkpoint
 (``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed. A ``.running`` marker
@@ -23,10 +24,13 @@ import socket
 import subprocess
 import sys
 import time
+import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from sb3_marl.study.spec import Cell, Study
 
@@ -157,9 +161,14 @@ def _alive(path: Path) -> bool:
     return True
 
 
-def _wait_with_heartbeat(process: subprocess.Popen, marker: Path) -> int:
-    """Wait for the training process, writing its ``.running`` marker every ``HEARTBEAT_S`` seconds."""
-    content = json.dumps({"host": socket.gethostname(), "pid": process.pid})
+def _wait_with_heartbeat(process: subprocess.Popen, marker: Path, resumed_from: int) -> int:
+    """
+    Wait for the training process, writing its ``.running`` marker every ``HEARTBEAT_S`` seconds: its host and pid,
+    when it started and from which step (so ``status`` measures a running run's rate).
+    """
+    content = json.dumps(
+        {"host": socket.gethostname(), "pid": process.pid, "started": time.time(), "resumed_from": resumed_from}
+    )
     while True:
         marker.write_text(content)
         try:
@@ -214,7 +223,7 @@ def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
             log.flush()
             process = subprocess.Popen(command(study, task, resume), stdout=log, stderr=subprocess.STDOUT)
             try:
-                returncode = _wait_with_heartbeat(process, task.marker("running"))
+                returncode = _wait_with_heartbeat(process, task.marker("running"), resumed_from)
             finally:  # also when this runner is killed (Slurm's SIGTERM before a requeue): leave no marker
                 task.marker("running").unlink(missing_ok=True)
         if returncode == 0 and (task.run_folder / f"{task.cell.env}.zip").is_file():
@@ -241,30 +250,68 @@ def run_local(study: Study, folder: Path, workers: int | None = None, max_retrie
     return {f"{task.cell.key}/seed_{task.seed}": state for task, state in zip(pending, states, strict=True)}
 
 
+def _median(values: list[float]) -> float:
+    """The upper median (an element of ``values``)."""
+    return sorted(values)[len(values) // 2]
+
+
+def _evaluated_steps(task: Task) -> int:
+    """The env steps of the run's latest evaluation (0: none yet, or its file is being rewritten)."""
+    try:
+        with np.load(task.run_folder / "evaluations.npz") as saved:
+            return int(saved["timesteps"][-1]) if len(saved["timesteps"]) else 0
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+        return 0
+
+
 def status(study: Study, folder: Path, workers: int | None = None, max_retries: int = MAX_RETRIES) -> dict[str, Any]:
     """
-    Every run's state, the measured env steps/s of the finished ones, and the time left for ``workers`` processes.
+    Every run's state and progress, the measured env steps/s of the finished ones, and the time left for
+    ``workers`` processes.
 
-    :return: ``{"runs": {run: state}, "counts": {state: n}, "steps_per_s": {cell: median}, "remaining_hours": h}``
+    A run's progress is the env steps it has: its budget when done; the latest of its checkpoint and its last
+    evaluation while it trains; its checkpoint otherwise, where a resume starts. A cell's rate is the median of its
+    finished runs' (of its running ones' while none has finished: their steps since they started), and a running
+    run's time left is at its own rate.
+
+    :return: ``{"runs": {run: state}, "progress": {run: env steps}, "counts": {state: n},
+        "steps_per_s": {cell: median}, "remaining_hours": h}``
     """
     runs: dict[str, str] = {}
+    progress: dict[str, int] = {}
     rates: dict[str, list[float]] = {}
+    live_rates: dict[str, float] = {}
     for task in tasks(study, folder):
-        state = task_state(task, max_retries)
-        runs[f"{task.cell.key}/seed_{task.seed}"] = state
+        run = f"{task.cell.key}/seed_{task.seed}"
+        state = runs[run] = task_state(task, max_retries)
+        if state == "done":
+            progress[run] = study.n_timesteps
+        elif state == "running":
+            progress[run] = max(_checkpoint_steps(task), _evaluated_steps(task))
+        else:
+            progress[run] = _checkpoint_steps(task)
         done = _read(task.marker("done"))
         if state == "done" and done is not None:
             rates.setdefault(task.cell.key, []).append(done["steps"] / max(done["seconds"], 1e-9))
-    median_rates = {key: sorted(values)[len(values) // 2] for key, values in rates.items()}
-    overall = sorted(median_rates.values())[len(median_rates) // 2] if median_rates else None
+        live = _read(task.marker("running")) if state == "running" else None
+        if live is not None and "started" in live and progress[run] > live["resumed_from"]:
+            live_rates[run] = (progress[run] - live["resumed_from"]) / max(time.time() - live["started"], 1e-9)
+    median_rates = {key: _median(values) for key, values in rates.items()}
+    for key in {task.cell.key for task in tasks(study, folder)} - set(median_rates):  # no finished run: the live ones
+        measured = [rate for run, rate in live_rates.items() if run.startswith(f"{key}/seed_")]
+        if measured:
+            median_rates[key] = _median(measured)
+    overall = _median(list(median_rates.values())) if median_rates else None
     left = 0.0
     for task in tasks(study, folder):
-        if runs[f"{task.cell.key}/seed_{task.seed}"] in ("missing", "running"):
-            rate = median_rates.get(task.cell.key, overall)
-            left += study.n_timesteps / rate if rate else float("nan")
+        run = f"{task.cell.key}/seed_{task.seed}"
+        if runs[run] in ("missing", "running"):
+            rate = live_rates.get(run, median_rates.get(task.cell.key, overall))
+            left += (study.n_timesteps - progress[run]) / rate if rate else float("nan")
     counts = {state: sum(1 for s in runs.values() if s == state) for state in ("done", "running", "failed", "missing")}
     return {
         "runs": runs,
+        "progress": progress,
         "counts": counts,
         "steps_per_s": median_rates,
         "remaining_hours": left / 3600 / (workers or os.cpu_count() or 1),
