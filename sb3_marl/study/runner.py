@@ -266,8 +266,7 @@ def _evaluated_steps(task: Task) -> int:
 
 def status(study: Study, folder: Path, workers: int | None = None, max_retries: int = MAX_RETRIES) -> dict[str, Any]:
     """
-    Every run's state and progress, the measured env steps/s of the finished ones, and the time left for
-    ``workers`` processes.
+    Every run's state and progress, each cell's measured env steps/s, and the time left for ``workers`` processes.
 
     A run's progress is the env steps it has: its budget when done; the latest of its checkpoint and its last
     evaluation while it trains; its checkpoint otherwise, where a resume starts. A cell's rate is the median of its
@@ -297,7 +296,10 @@ def status(study: Study, folder: Path, workers: int | None = None, max_retries: 
         if live is not None and "started" in live and progress[run] > live["resumed_from"]:
             live_rates[run] = (progress[run] - live["resumed_from"]) / max(time.time() - live["started"], 1e-9)
     median_rates = {key: _median(values) for key, values in rates.items()}
-    for key in {task.cell.key for task in tasks(study, folder)} - set(median_rates):  # no finished run: the live ones
+    for key in dict.fromkeys(task.cell.key for task in tasks(study, folder)):
+        if key in median_rates:
+            continue
+        # no finished run yet: the running ones' rates
         measured = [rate for run, rate in live_rates.items() if run.startswith(f"{key}/seed_")]
         if measured:
             median_rates[key] = _median(measured)
