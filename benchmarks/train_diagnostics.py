@@ -1,9 +1,11 @@
 """A study's training diagnostics over time, read from its runs' logs: did the actors saturate, did the utilities die?
 
-The zoo logs SB3's table once per log interval into each run's ``train.log`` (``train/action_saturation``, FACMAC's
-``train/utility_std``, ``train/q_mean``, ...; see the training guide). This script reads those tables back and prints,
-per run, a key's value at the first logged step at or after each of ``--at`` (in env steps), its last value, and its
-lowest and highest after the first update. Logs are not committed, so it runs where the study ran.
+The zoo writes every table the logger dumps (``train/action_saturation``, FACMAC's ``train/utility_std``,
+``train/q_mean``, ...; see the training guide) to each run's ``progress.csv``, one of the small results a study
+commits. This script reads those rows back and prints, per run, a key's value at the first logged step at or after
+each of ``--at`` (in env steps), its last value, and its lowest and highest after the first update. Runs made before
+the zoo wrote ``progress.csv`` have only the stdout tables of the study's ``train.log``, which is not committed: for
+them it reads those tables, where the study ran.
 
 Usage::
 
@@ -13,6 +15,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import re
 from pathlib import Path
@@ -56,15 +59,36 @@ def logged_tables(log: Path) -> list[dict[str, float]]:
     return tables
 
 
-def series(log: Path, key: str) -> list[tuple[int, float]]:
+def progress_rows(progress: Path) -> list[dict[str, float]]:
     """
-    ``key``'s logged values against ``time/total_timesteps``; where a resumed run logged a step twice, the last.
+    The rows of a run's ``progress.csv``, with the numbers of each (empty cells and strings left out).
 
-    :param log: a run's ``train.log``
+    :param progress: the file
+    :return: one dict per row, in the order written
+    """
+    rows = []
+    with open(progress, newline="") as file:
+        for row in csv.DictReader(file):
+            numbers = {}
+            for key, value in row.items():
+                try:
+                    numbers[key] = float(value)
+                except (TypeError, ValueError):
+                    continue
+            rows.append(numbers)
+    return rows
+
+
+def series(tables: list[dict[str, float]], key: str) -> list[tuple[int, float]]:
+    """
+    ``key``'s logged values against ``time/total_timesteps``; where a step was logged twice (an evaluation's dump,
+    or a resumed run's log holding every attempt's tables), the last.
+
+    :param tables: a run's logged rows (:func:`progress_rows` or :func:`logged_tables`)
     :param key: e.g. ``train/action_saturation``
     :return: (env steps, value), sorted by steps
     """
-    values = {int(t["time/total_timesteps"]): t[key] for t in logged_tables(log) if key in t and "time/total_timesteps" in t}
+    values = {int(t["time/total_timesteps"]): t[key] for t in tables if key in t and "time/total_timesteps" in t}
     return sorted(values.items())
 
 
@@ -82,11 +106,15 @@ def main() -> None:
         f"{args.key}: " + "".join(f"at {step:,} | " for step in args.at) + "last (step) | min | max (after the first update)"
     )
     for task in tasks(study, args.folder):
-        log = task.log_folder / "train.log"
-        points = series(log, args.key) if log.exists() else []
+        progress, log = task.run_folder / "progress.csv", task.log_folder / "train.log"
+        if progress.exists():
+            points = series(progress_rows(progress), args.key)
+        else:
+            points = series(logged_tables(log), args.key) if log.exists() else []
         name = f"{task.cell.label}/{task.cell.env}/seed_{task.seed}"
         if not points:
-            print(f"{name}: {args.key} not logged" + ("" if log.exists() else " (no train.log)"))
+            found = progress.exists() or log.exists()
+            print(f"{name}: {args.key} not logged" + ("" if found else " (neither progress.csv nor train.log)"))
             continue
         at = [next((f"{v:.4g}" for s, v in points if s >= step), "-") for step in args.at]
         trained = [v for s, v in points if s > study.learning_starts] or [v for _, v in points]

@@ -6,13 +6,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch as th
 from checkpoint_run import SAVE_FREQ, build
 from conftest import TINY, spread
 
 from sb3_marl import MADDPG
-from sb3_marl.common.callbacks import TrainingCheckpointCallback
+from sb3_marl.common.callbacks import ProgressCSVCallback, TrainingCheckpointCallback
 from sb3_marl.envs import make_vec_env
 
 TESTS = Path(__file__).parent
@@ -146,8 +147,31 @@ def test_zoo_run_killed_and_resumed_with_the_same_command(tmp_path, algo, n_copi
     np.testing.assert_allclose(episodes["r"].to_numpy(), expected["r"].to_numpy(), rtol=1e-6)
     evaluations = np.load(run / "evaluations.npz")
     assert evaluations["timesteps"].tolist() == [150, 300] and evaluations["results"].shape == (2, 2)
+    # progress.csv too: the rows up to the checkpoint, then the resumed run's (an evaluation dumps a row of its own)
+    progress = pd.read_csv(run / "progress.csv")
+    uninterrupted = pd.read_csv(tmp_path / "uninterrupted" / algo / "spread-3a_1" / "progress.csv")
+    steps = progress["time/total_timesteps"].tolist()
+    assert steps == uninterrupted["time/total_timesteps"].tolist() == [100, 150, 200, 300, 300]
+    assert {"train/critic_loss", "rollout/ep_rew_mean", "eval/mean_reward"} <= set(progress.columns)
     with pytest.raises(ValueError, match="--resume: there is no run of spread-3a"):
         train(["-f", str(tmp_path / "empty"), *args, "--resume"])
+
+
+def test_progress_csv_keeps_the_rows_up_to_the_resumed_step(tmp_path):
+    path = tmp_path / "progress.csv"
+    model = MADDPG("MlpPolicy", make_vec_env(spread, seed=0), seed=0, **TINY)
+    callback = ProgressCSVCallback(str(path))
+    model.learn(100, callback=callback, log_interval=1)  # a row per 25-step episode
+    model.learn(50, callback=callback, log_interval=1, reset_num_timesteps=False)  # the same callback goes on
+    assert pd.read_csv(path)["time/total_timesteps"].tolist() == [25, 50, 75, 100, 125, 150]
+    # a run resumed from step 50: the rows after 50 are dropped (its resumed part logs them again)
+    model.learn(50, callback=ProgressCSVCallback(str(path), keep_until=50), log_interval=1, reset_num_timesteps=False)
+    progress = pd.read_csv(path)
+    assert progress["time/total_timesteps"].tolist() == [25, 50, 175, 200]
+    assert progress["train/critic_loss"].isna().tolist() == [True, True, False, False]  # the kept rows' columns
+    # a new run's starts the file anew
+    model.learn(25, callback=ProgressCSVCallback(str(path)), log_interval=1)
+    assert pd.read_csv(path)["time/total_timesteps"].tolist() == [25]
 
 
 def test_files_written_before_the_modules_split_still_load():

@@ -252,14 +252,15 @@ def test_mpe2_discrete_entry_trains(tmp_path: Path, algo: str, env: str, share: 
 
 
 def test_progress_bar_counts_env_steps(tmp_path: Path):
-    from sb3_marl.common.callbacks import EnvStepProgressBarCallback, TrainingCheckpointCallback
+    from sb3_marl.common.callbacks import EnvStepProgressBarCallback, ProgressCSVCallback, TrainingCheckpointCallback
 
     args = argparse.Namespace(algo="maddpg", env="spread-3a")
     with zoo_patched():
         manager = MultiAgentExperimentManager(args, "maddpg", "spread-3a", str(tmp_path), eval_freq=-1, show_progress=True)
         manager.setup_experiment()
-    # and the paper's 2M-step run gets training checkpoints by default
-    assert [type(callback) for callback in manager.callbacks] == [EnvStepProgressBarCallback, TrainingCheckpointCallback]
+    # and the paper's 2M-step run gets training checkpoints by default, and every run its progress.csv
+    callbacks = [EnvStepProgressBarCallback, TrainingCheckpointCallback, ProgressCSVCallback]
+    assert [type(callback) for callback in manager.callbacks] == callbacks
 
 
 def test_continue_training_from_a_saved_run(logs: Path, tmp_path: Path):

@@ -1,11 +1,14 @@
-"""Callbacks for the multi-agent VecEnv: an env-step progress bar and an evaluation callback that counts env episodes."""
+"""Callbacks for the multi-agent VecEnv: an env-step progress bar, an evaluation callback that counts env episodes,
+training checkpoints and the logger's tables kept as a CSV file."""
 
+import csv
 import os
 import re
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
+from stable_baselines3.common.logger import CSVOutputFormat
 
 from sb3_marl.common.env_util import to_multiagent_vec_env
 from sb3_marl.common.evaluation import evaluate_policy
@@ -220,6 +223,65 @@ class TrainingCheckpointCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+
+class _ContinuedCSVOutputFormat(CSVOutputFormat):
+    """
+    SB3's CSV writer, started on the rows of an earlier file whose ``time/total_timesteps`` is at most
+    ``keep_until`` (SB3's own starts the file anew).
+
+    :param filename: the CSV file
+    :param keep_until: the last env step whose rows are kept (None: none are)
+    """
+
+    def __init__(self, filename: str, keep_until: int | None = None):
+        kept: list[str] = []
+        if keep_until is not None and os.path.exists(filename):
+            with open(filename) as old:
+                kept = old.readlines()
+        super().__init__(filename)
+        if keep_until is None or not kept:
+            return
+        header = next(csv.reader(kept[:1]))
+        step = header.index("time/total_timesteps")
+        rows = [line for line in kept[1:] if float(next(csv.reader([line]))[step]) <= keep_until]
+        self.keys = header
+        self.file.writelines([kept[0], *rows])
+        self.file.flush()
+
+
+class ProgressCSVCallback(BaseCallback):
+    """
+    Write every table the logger dumps (``time/``, ``rollout/``, ``train/``, ``eval/``: what verbose 1 prints) to a
+    CSV file in SB3's ``progress.csv`` format, one row per dump, beside whatever outputs the logger already has.
+    A resumed run (``keep_until``: its checkpoint's step) keeps the rows up to that step and goes on after them, as
+    ``monitor.csv`` and ``evaluations.npz`` do, so one file holds the whole run; so does a later ``learn`` with the
+    same callback.
+
+    :param path: the CSV file
+    :param keep_until: resuming: the checkpoint's env step (None: a new run, the file is started anew)
+    :param verbose: unused (BaseCallback's)
+    """
+
+    def __init__(self, path: str, keep_until: int | None = None, verbose: int = 0):
+        super().__init__(verbose)
+        self.path, self.keep_until = path, keep_until
+        self._writer: CSVOutputFormat | None = None
+
+    def _on_training_start(self) -> None:
+        os.makedirs(os.path.dirname(self.path) or ".", exist_ok=True)
+        self._writer = _ContinuedCSVOutputFormat(self.path, self.keep_until)
+        self.logger.output_formats.append(self._writer)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._writer is not None:
+            self.logger.output_formats.remove(self._writer)
+            self._writer.close()
+            self._writer = None
+        self.keep_until = self.num_timesteps  # a later learn() goes on after these rows
 
 
 def check_eval_callbacks(callback: BaseCallback) -> None:

@@ -6,8 +6,8 @@ writes it (so rl_zoo3's plots read it). Beside the run, the runner keeps ``.runn
 training it, when it started and from which step; rewritten every ``HEARTBEAT_S`` seconds while it trains),
 ``.done`` (the wall time and env steps of the process that finished it: a resumed run's last part, from
 ``resumed_from``) and ``.failures`` (how many times it failed, the last error). The small results of a run
-(``.done``, ``evaluations.npz``, ``monitor.csv``, the config files) are what a repository keeps; models and
-checkpoints are not needed once a run is done.
+(``.done``, ``evaluations.npz``, ``monitor.csv``, ``progress.csv``, the config files) are what a repository keeps;
+models and checkpoints are not needed once a run is done.
 
 ``run`` is idempotent: finished runs are skipped; interrupted ones resume from their latest training checkpoint
 (``--resume``); a failed run is retried up to ``max_retries`` times, then reported as failed. A ``.running`` marker

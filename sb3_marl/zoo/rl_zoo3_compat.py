@@ -25,7 +25,12 @@ from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_marl.common.callbacks import EnvStepProgressBarCallback, MultiAgentEvalCallback, TrainingCheckpointCallback
+from sb3_marl.common.callbacks import (
+    EnvStepProgressBarCallback,
+    MultiAgentEvalCallback,
+    ProgressCSVCallback,
+    TrainingCheckpointCallback,
+)
 from sb3_marl.common.checkpoint import peek_checkpoint
 from sb3_marl.common.env_util import list_envs, make_vec_env
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
@@ -110,14 +115,16 @@ class MultiAgentExperimentManager(ExperimentManager):
     - ``_create_sampler``: with a shared ``--storage`` each worker seeds its optuna sampler independently (the same
       ``--seed`` in every worker would make them all propose the same trials);
     - ``objective``: every optuna trial records the worker (``host:pid``) that ran it, in its ``worker`` attribute;
-    - ``create_callbacks``, ``_load_pretrained_agent``, ``learn``: training checkpoints and ``--resume`` (below).
+    - ``create_callbacks``, ``_load_pretrained_agent``, ``learn``: training checkpoints and ``--resume`` (below),
+      and ``<run>/progress.csv``: every table the logger dumps (:class:`~sb3_marl.common.callbacks.ProgressCSVCallback`),
+      at any ``--verbose``.
 
     Training checkpoints (:class:`~sb3_marl.common.callbacks.TrainingCheckpointCallback`, the last
     ``checkpoint_keep`` kept in the run folder) are written every ``checkpoint_freq`` env steps; by default every
     :data:`DEFAULT_CHECKPOINT_FREQ` steps for runs longer than that, 0 turns them off. With ``resume`` set (``""``:
     this command's latest run folder; else a run folder), the run continues from its latest checkpoint: the same
-    folder, the same step count and total (``-n``), no second warm-up, ``monitor.csv`` and ``evaluations.npz``
-    continued from the checkpoint's step.
+    folder, the same step count and total (``-n``), no second warm-up, ``monitor.csv``, ``evaluations.npz`` and
+    ``progress.csv`` continued from the checkpoint's step.
     """
 
     #: the run options of one ``train`` call (see :func:`with_run_options`)
@@ -160,6 +167,9 @@ class MultiAgentExperimentManager(ExperimentManager):
             freq = DEFAULT_CHECKPOINT_FREQ if self.n_timesteps > DEFAULT_CHECKPOINT_FREQ else 0
         if freq > 0 and not self.optimize_hyperparameters:
             self.callbacks.append(TrainingCheckpointCallback(freq, self.save_path, keep=self.checkpoint_keep))
+        if not self.optimize_hyperparameters:
+            keep_until = self._resumed["num_timesteps"] if self._checkpoint is not None else None
+            self.callbacks.append(ProgressCSVCallback(os.path.join(self.save_path, "progress.csv"), keep_until))
         if self._checkpoint is not None:
             for callback in self.callbacks:
                 if isinstance(callback, MultiAgentEvalCallback):
