@@ -20,13 +20,12 @@ Usage: ``python benchmarks/study_curves.py results/fig8-300000 --seeds 0 1 2 3 4
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from sb3_marl.study.report import finished_curves, iqm_curves
-from sb3_marl.study.spec import load_study
+from sb3_marl.study.runner import folder_study
 
 
 def main() -> None:
@@ -36,8 +35,7 @@ def main() -> None:
     parser.add_argument("--cells", nargs="+", default=None, help="only these cells, as LABEL or LABEL/ENV")
     parser.add_argument("--compare", nargs=2, metavar=("X", "Y"), default=None, help="two cell labels")
     args = parser.parse_args()
-    budget = json.loads((args.folder / "study.json").read_text())
-    study = load_study(budget.pop("name")).with_budget(args.seeds, **budget).with_cells(args.cells)
+    study = folder_study(args.folder, args.seeds, args.cells)
     curves = finished_curves(study, args.folder)
     n, warmup = study.n_timesteps, study.learning_starts
     for env in dict.fromkeys(cell.env for cell in study.cells):

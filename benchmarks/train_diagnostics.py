@@ -16,12 +16,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import re
 from pathlib import Path
 
-from sb3_marl.study.runner import tasks
-from sb3_marl.study.spec import load_study
+from sb3_marl.study.runner import folder_study, tasks
 
 #: a row of SB3's stdout table: ``| key | value |``; a section's header row has no value (``| train/ |  |``)
 _ROW = re.compile(r"^\|\s*(\S+)\s*\|\s*(\S*)\s*\|$")
@@ -100,8 +98,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="the seeds run (default: the study's)")
     parser.add_argument("--cells", nargs="+", default=None, help="only these cells, as LABEL or LABEL/ENV")
     args = parser.parse_args()
-    budget = json.loads((args.folder / "study.json").read_text())
-    study = load_study(budget.pop("name")).with_budget(args.seeds, **budget).with_cells(args.cells)
+    study = folder_study(args.folder, args.seeds, args.cells)
     print(
         f"{args.key}: " + "".join(f"at {step:,} | " for step in args.at) + "last (step) | min | max (after the first update)"
     )

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_marl.study.spec import Cell, Study
+from sb3_marl.study.spec import Cell, Study, load_study
 
 MAX_RETRIES = 2
 #: seconds between two writes of a training run's ``.running`` marker
@@ -116,6 +116,19 @@ def command(study: Study, task: Task, resume: bool) -> list[str]:
     if resume:
         argv += ["--resume", str(task.run_folder)]
     return [*argv, "-params", *params]
+
+
+def folder_study(folder: Path, seeds: list[int] | None = None, cells: list[str] | None = None) -> Study:
+    """
+    The study whose results ``folder`` holds, at the budget and protocol of its ``study.json``.
+
+    :param folder: a study's results folder
+    :param seeds: the seeds (None: the study's)
+    :param cells: only these cells, as ``LABEL`` or ``LABEL/ENV`` (None: all)
+    :return: the study
+    """
+    budget = json.loads((folder / "study.json").read_text())
+    return load_study(budget.pop("name")).with_budget(seeds, **budget).with_cells(cells)
 
 
 def pending_tasks(study: Study, folder: Path, max_retries: int = MAX_RETRIES) -> list[Task]:
