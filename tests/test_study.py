@@ -198,6 +198,15 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     prepare_folder(study.with_budget(seeds=[0, 1, 2]), folder)  # more seeds of the same budget: the same folder
 
 
+def test_a_results_folder_names_its_study_and_budget(tmp_path: Path):
+    study = load_study("fig11").with_budget([0, 1, 2], 1000, 100, 500, 2)
+    prepare_folder(study, tmp_path)
+    assert runner.folder_study(tmp_path, [0, 1, 2]) == study
+    assert runner.folder_study(tmp_path, [4], ["maddpg/simple-tunnel-6a"]) == study.with_budget([4]).with_cells(
+        ["maddpg/simple-tunnel-6a"]
+    )
+
+
 def test_figure_of_a_study_still_running_marks_its_empty_panels(tmp_path: Path):
     study = load_study("fig8").with_cells(["maddpg", "maddpg_l"])
     steps = np.arange(1, 4) * 100

@@ -120,7 +120,7 @@ def command(study: Study, task: Task, resume: bool) -> list[str]:
 
 def folder_study(folder: Path, seeds: list[int] | None = None, cells: list[str] | None = None) -> Study:
     """
-    The study whose results ``folder`` holds, at the budget and protocol of its ``study.json``.
+    The shipped study whose results ``folder`` holds, at the budget and protocol of its ``study.json``.
 
     :param folder: a study's results folder
     :param seeds: the seeds (None: the study's)
