@@ -32,9 +32,10 @@ from throughput import BATCH, PRECISIONS, build, record, time_learn, time_update
 from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_marl import MADDPG
-from sb3_marl.common.actor_kinds import sequence_policy_names
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
-from sb3_marl.common.sequence_policies import AgentSequenceExtractor
+from sb3_marl.common.sequence import sequence_policy_names
+from sb3_marl.common.sequence.attention import AgentAttentionExtractor
+from sb3_marl.common.sequence.lstm import AgentLSTM
 from sb3_marl.envs import make_vec_env
 
 
@@ -104,7 +105,7 @@ def update_products(model) -> list[Product]:
         # zero): the target actor forward only; the online actor forward and backward
         inputs, step = [(n, b, o, 4 * d)] * seq_len, [(n, b, d, 4 * d)] * (seq_len - 1)
         products += _passes(inputs + step, 1, 0, 0)
-        if extractor.lstm.hand_backward:
+        if extractor.hand_backward:
             # the weights' gradients are one product over all steps each (the window needs no gradient)
             weights = [(n, o, seq_len * b, 4 * d, 1)] + [(n, d, (seq_len - 1) * b, 4 * d, 1)] * (seq_len > 1)
             products += _passes(inputs, 1, 0, 0) + _passes(step, 1, 1, 0) + weights
@@ -181,12 +182,11 @@ def use(model, path: str, precision: str) -> None:
     model.bf16_networks = model._resolve_precision()  # what the model decides at creation, read at every update
     for actor in (model.actor, model.actor_target):
         extractor = getattr(actor, "extractor", None)
-        if not isinstance(extractor, AgentSequenceExtractor):  # the MLP's and the GRU's have one path only
-            continue
-        if extractor.kind == "lstm":
-            extractor.lstm.hand_backward = path == "fast"
-        else:
+        if isinstance(extractor, AgentLSTM):
+            extractor.hand_backward = path == "fast"
+        elif isinstance(extractor, AgentAttentionExtractor):
             extractor.last_query_only = path == "fast"
+        # the MLP's and the GRU's have one path only
 
 
 def main() -> None:

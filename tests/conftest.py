@@ -1,9 +1,12 @@
+import inspect
+
 import pytest
 import torch as th
 from mpe2 import simple_spread_v4, simple_tag_v4
 
 from sb3_marl import IDDPG, MADDPG, MADDPG_L, MATD3
-from sb3_marl.common.actor_kinds import sequence_policy_names
+from sb3_marl.common.sequence import SEQUENCE_POLICIES as KINDS
+from sb3_marl.common.sequence import sequence_policy_names
 
 # The per-agent-critic algorithms (FACMAC needs a team reward: tests/test_facmac_matd3.py).
 ALGOS = [MADDPG, MADDPG_L, IDDPG, MATD3]
@@ -12,6 +15,15 @@ SEQUENCE_POLICIES = sequence_policy_names()
 POLICIES = ["MlpPolicy", *SEQUENCE_POLICIES]
 # Tiny settings: these tests check behaviour, not performance.
 TINY = {"learning_starts": 50, "batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}}
+#: the sequence hyperparameters, of which each kind takes its own
+SEQUENCE_SETTINGS = ("hidden_size", "n_heads", "ff_dim", "dropout", "n_layers")
+
+
+def for_policy(policy: str, settings: dict) -> dict:
+    """``settings`` with its ``policy_kwargs`` cut to the sequence hyperparameters that ``policy``'s kind takes."""
+    taken = inspect.signature({kind.__name__: kind for kind in KINDS.values()}[policy]).parameters
+    kwargs = {key: value for key, value in settings["policy_kwargs"].items() if key not in SEQUENCE_SETTINGS or key in taken}
+    return {**settings, "policy_kwargs": kwargs}
 
 
 @pytest.fixture(autouse=True)

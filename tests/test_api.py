@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 import torch as th
-from conftest import ALGOS, POLICIES, TINY, spread, tag, team_spread
+from conftest import ALGOS, POLICIES, TINY, for_policy, spread, tag, team_spread
 from toy_envs import ToyEnv
 
 from sb3_marl import FACMAC, MADDPG, MATD3
@@ -17,7 +17,7 @@ SEQUENCE_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 8, "
 
 
 def tiny(policy: str) -> dict:
-    return dict(TINY) if policy == "MlpPolicy" else {**SEQUENCE_TINY, "seq_len": 3}
+    return dict(TINY) if policy == "MlpPolicy" else {**for_policy(policy, SEQUENCE_TINY), "seq_len": 3}
 
 
 def test_common_imports_no_scenario_and_no_mpe2():

@@ -203,7 +203,7 @@ def test_device_storage_samples_as_numpy_storage(tmp_path, sequence, env_fn, n_s
     assert isinstance(buffers[1].observations, th.Tensor)
     same_samples()
     restored = kind(60, env.observation_space, env.action_space, layout=env.layout, n_copies=3, device_storage=True, **extra)
-    restored.restore_filled_state(buffers[0].filled_state())
+    restored.restore_filled_snapshot(buffers[0].filled_snapshot())
     buffers[1] = restored
     same_samples()
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import POLICIES, TINY, discrete_spread
+from conftest import POLICIES, TINY, discrete_spread, for_policy
 from gymnasium import spaces
 from toy_envs import ToyEnv
 
@@ -136,7 +136,7 @@ def test_exploration_samples_the_categorical():
 )
 def test_facmac_discrete(policy, algo_kwargs, tmp_path):
     env = make_vec_env(lambda: discrete_spread(n_agents=2, local_ratio=0.0), seed=0)
-    tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
+    tiny = TINY if policy == "MlpPolicy" else for_policy(policy, SEQUENCE_TINY)
     model = FACMAC(policy, env, seed=0, **tiny, **algo_kwargs)
     model.learn(150)
     obs = env.reset()
@@ -148,7 +148,7 @@ def test_facmac_discrete(policy, algo_kwargs, tmp_path):
 @pytest.mark.parametrize("policy", POLICIES)
 def test_sequence_and_matd3_with_multidiscrete(policy, tmp_path):
     env = make_vec_env(mixed_sizes_env, n_copies=2, seed=0)
-    tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
+    tiny = TINY if policy == "MlpPolicy" else for_policy(policy, SEQUENCE_TINY)
     model = MATD3(policy, env, seed=0, **tiny)
     model.learn(150)
     obs = env.reset()

@@ -105,3 +105,23 @@ def test_bad_n_steps_is_a_clear_error():
         MADDPG("MlpPolicy", make_vec_env(spread, seed=0), n_steps=0)
     with pytest.raises(ValueError, match="n_steps is the length of the n-step returns"):
         filled(MultiAgentReplayBuffer, n_steps=1.5)
+
+
+def test_a_loaded_buffer_takes_the_models_n_steps(tmp_path, monkeypatch):
+    """A buffer file holds one-step transitions: the loading model's n_steps and gamma sum them, also for a file
+    written before n-step returns (no n_steps nor gamma in it)."""
+    env = make_vec_env(spread, seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, **TINY).learn(60)
+    pickled = MultiAgentReplayBuffer.__getstate__
+    monkeypatch.setattr(
+        MultiAgentReplayBuffer,
+        "__getstate__",
+        lambda self: {key: value for key, value in pickled(self).items() if key not in ("n_steps", "gamma")},
+    )
+    model.save_replay_buffer(tmp_path / "buffer")
+    monkeypatch.undo()
+    other = MADDPG("MlpPolicy", env, seed=0, n_steps=3, gamma=GAMMA, **TINY)
+    other.load_replay_buffer(tmp_path / "buffer")
+    assert (other.replay_buffer.n_steps, other.replay_buffer.gamma) == (3, GAMMA)
+    discounts = other.replay_buffer.sample(32).discounts
+    assert th.isin(discounts, th.tensor([GAMMA, GAMMA**2, GAMMA**3])).all() and (discounts < GAMMA - 1e-6).any()

@@ -6,7 +6,7 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import POLICIES, TINY, spread, team_spread
+from conftest import POLICIES, TINY, for_policy, spread, team_spread
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.envs import make_vec_env
@@ -20,7 +20,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:precision=.*run emulated")
 def _model(algo, policy, precision, **kwargs):
     env_fn = team_spread if algo is FACMAC else spread
     extra = {"seq_len": 3} if policy != "MlpPolicy" else {}
-    settings = SMALL if policy != "MlpPolicy" else TINY
+    settings = for_policy(policy, SMALL) if policy != "MlpPolicy" else TINY
     settings = {**settings, **kwargs}
     return algo(policy, make_vec_env(env_fn, n_copies=2, seed=0), seed=0, precision=precision, **extra, **settings)
 

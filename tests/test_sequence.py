@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import SEQUENCE_POLICIES, TINY, spread, team_spread
+from conftest import SEQUENCE_POLICIES, TINY, for_policy, spread, team_spread
 from toy_envs import CueEnv
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
-from sb3_marl.common.gru import AgentGRU
-from sb3_marl.common.lstm import AgentLSTM
-from sb3_marl.common.sequence_policies import AgentSequenceExtractor
+from sb3_marl.common.sequence.attention import AgentAttentionExtractor
+from sb3_marl.common.sequence.gru import AgentGRU
+from sb3_marl.common.sequence.lstm import AgentLSTM
 from sb3_marl.envs import make_vec_env
 
 SEQ_TINY = {**TINY, "policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 32}}
@@ -86,7 +86,7 @@ def test_memory_does_not_grow_with_seq_len():
 @pytest.mark.parametrize("policy", SEQUENCE_POLICIES)
 def test_predict_step_by_step_equals_batched_windows(policy):
     env = make_vec_env(spread, n_copies=2, seed=0)
-    model = MADDPG(policy, env, seq_len=4, seed=0, **SEQ_TINY).learn(120)
+    model = MADDPG(policy, env, seq_len=4, seed=0, **for_policy(policy, SEQ_TINY)).learn(120)
     # Play one episode (and a bit of the next) with predict, one step at a time, keeping the state.
     buf = SequenceReplayBuffer(
         200, env.observation_space, env.action_space, layout=env.layout, n_copies=2, seq_len=4
@@ -117,10 +117,12 @@ def test_last_position_path_equals_every_position(policy, n_layers):
     parameters of the reference path, which computes every position's, up to float rounding (dropout off: with it the
     random draws differ).
     """
-    kwargs = {"net_arch": [16], "hidden_size": 16, "ff_dim": 32, "dropout": 0.0, "n_layers": n_layers}
+    settings = for_policy(
+        policy, {"policy_kwargs": {"net_arch": [16], "hidden_size": 16, "ff_dim": 32, "dropout": 0.0, "n_layers": n_layers}}
+    )
     models = [
         MADDPG(policy, make_vec_env(spread, seed=0), seq_len=6, learning_starts=60, batch_size=32, seed=0,
-               policy_kwargs=kwargs).learn(60)
+               **settings).learn(60)
         for _ in range(2)
     ]
     for actor in (models[1].actor, models[1].actor_target):
@@ -184,7 +186,8 @@ def test_folded_attention_gradients(kind, n_layers):
     being zero (the softmax cancels it).
     """
     th.manual_seed(0)
-    extractor = AgentSequenceExtractor(3, 5, 6, kind, hidden_size=16, n_heads=4, ff_dim=32, dropout=0.0, n_layers=n_layers)
+    ff_dim = None if kind == "attention" else 32
+    extractor = AgentAttentionExtractor(3, 5, 6, hidden_size=16, n_heads=4, ff_dim=ff_dim, dropout=0.0, n_blocks=n_layers)
     windows, mask = _window(6, 5)
     fast = _gradients(extractor, windows, mask)
     extractor.last_query_only = False
@@ -259,7 +262,7 @@ def test_memory_task_needs_the_lstm():
 def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
     env_fn = team_spread if algo is FACMAC else spread
     env = make_vec_env(env_fn, n_copies=2, seed=0)
-    model = algo(policy, env, seq_len=3, seed=0, **SEQ_TINY).learn(200)
+    model = algo(policy, env, seq_len=3, seed=0, **for_policy(policy, SEQ_TINY)).learn(200)
     assert isinstance(model.replay_buffer, SequenceReplayBuffer) and model.replay_buffer.seq_len == 3
     model.save(tmp_path / "model")
     loaded = algo.load(tmp_path / "model", env=None)
@@ -272,7 +275,8 @@ def test_every_algorithm_and_sequence_policy(tmp_path, algo, policy):
         np.testing.assert_array_equal(a, b)
         obs, _, starts, _ = env.step(a)
     # Same seed, same parameters.
-    again = algo(policy, make_vec_env(env_fn, n_copies=2, seed=0), seq_len=3, seed=0, **SEQ_TINY).learn(200)
+    settings = for_policy(policy, SEQ_TINY)
+    again = algo(policy, make_vec_env(env_fn, n_copies=2, seed=0), seq_len=3, seed=0, **settings).learn(200)
     for key, value in model.get_parameters()["policy"].items():
         th.testing.assert_close(again.get_parameters()["policy"][key], value, rtol=0, atol=0)
 
@@ -319,3 +323,77 @@ def test_wrong_state_shape():
     model = MADDPG("LstmPolicy", spread(), seq_len=4, **TINY)
     with pytest.raises(ValueError, match="policy state holds windows"):
         model.predict(make_vec_env(spread, n_copies=2).reset(), state=(np.zeros((1, 3, 4, 18)), np.zeros((1, 4), bool)))
+
+
+def test_every_kind_has_its_facmac_policy_and_takes_only_its_own_hyperparameters():
+    from sb3_marl.common.sequence import SEQUENCE_POLICIES as KINDS
+    from sb3_marl.facmac.policies import FACMAC_SEQUENCE_POLICIES, POLICY_ALIASES
+
+    assert set(FACMAC_SEQUENCE_POLICIES) == set(KINDS)
+    for kind, policy in KINDS.items():
+        assert issubclass(FACMAC_SEQUENCE_POLICIES[kind], policy) and FACMAC_SEQUENCE_POLICIES[kind].kind == kind
+        assert POLICY_ALIASES[policy.__name__] is FACMAC_SEQUENCE_POLICIES[kind]
+    with pytest.raises(TypeError, match="n_heads"):
+        MADDPG("LstmPolicy", make_vec_env(spread, seed=0), policy_kwargs={"n_heads": 2})
+    with pytest.raises(TypeError, match="ff_dim"):
+        MADDPG("AttentionPolicy", make_vec_env(spread, seed=0), policy_kwargs={"ff_dim": 16})
+
+
+def _as_saved_before_the_package(new, old, policy: str, former_module: str | None, unread: dict) -> None:
+    """
+    Rewrite a zip as the code before ``common/sequence/`` wrote it: the policy class named by the module it lived in,
+    hyperparameters of other kinds in ``policy_kwargs`` (every kind took them all), and the LSTM's parameters under
+    the wrapper it sat in (``actor.extractor.lstm.*``).
+    """
+    import base64
+    import io
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(new) as source, zipfile.ZipFile(old, "w") as target:
+        for name in source.namelist():
+            content = source.read(name)
+            if name == "data":
+                data = json.loads(content)
+                if former_module is not None:  # a pickle of the class by reference, as cloudpickle wrote it
+                    reference = f"c{former_module}\n{policy}\n.".encode()
+                    data["policy_class"][":serialized:"] = base64.b64encode(reference).decode()
+                    data["policy_class"]["__module__"] = former_module
+                data["policy_kwargs"].update(unread)
+                content = json.dumps(data).encode()
+            elif name == "policy.pth" and policy == "LstmPolicy":
+                state = th.load(io.BytesIO(content))
+                state = {key.replace("extractor.", "extractor.lstm.", 1): value for key, value in state.items()}
+                buffer = io.BytesIO()
+                th.save(state, buffer)
+                content = buffer.getvalue()
+            target.writestr(name, content)
+
+
+@pytest.mark.parametrize(
+    "algo, policy, former_module, unread",
+    [
+        (MADDPG, "LstmPolicy", "sb3_marl.common.sequence_policies", {"n_heads": 2}),
+        (MADDPG, "GruPolicy", "sb3_marl.common.gru", {}),
+        (MADDPG, "AttentionPolicy", "sb3_marl.common.sequence_policies", {"ff_dim": 16, "n_layers": 2}),
+        (FACMAC, "LstmPolicy", None, {"dropout": 0.0}),  # FACMAC's classes stayed where they were
+    ],
+)
+def test_models_saved_before_the_sequence_package_load(tmp_path, algo, policy, former_module, unread):
+    env = make_vec_env(team_spread, n_copies=2, seed=0)
+    model = algo(policy, env, seq_len=3, seed=0, **for_policy(policy, SEQ_TINY)).learn(120)
+    obs = env.reset()
+    expected, state = model.predict(obs, deterministic=True)
+    expected_next, _ = model.predict(obs, state=state, deterministic=True)
+    model.save(tmp_path / "model")
+    _as_saved_before_the_package(tmp_path / "model.zip", tmp_path / "old.zip", policy, former_module, unread)
+    if unread:
+        with pytest.warns(UserWarning, match=f"policy_kwargs hold {', '.join(sorted(unread))}"):
+            loaded = algo.load(tmp_path / "old.zip", env=env)
+    else:
+        loaded = algo.load(tmp_path / "old.zip", env=env)
+    assert type(loaded.policy) is type(model.policy)
+    actions, state = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actions, expected)
+    np.testing.assert_array_equal(loaded.predict(obs, state=state, deterministic=True)[0], expected_next)
+    loaded.learn(60, reset_num_timesteps=False)

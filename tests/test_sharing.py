@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
-from conftest import ALGOS, POLICIES, TINY, discrete_spread, discrete_tag, tag, team_spread
+from conftest import ALGOS, POLICIES, TINY, discrete_spread, discrete_tag, for_policy, tag, team_spread
 
 from sb3_marl import FACMAC, MADDPG, MATD3
 from sb3_marl.common.agent_groups import AgentGroups
@@ -39,7 +39,7 @@ def test_share_parameters_must_be_known():
 @pytest.mark.parametrize("policy", ["MlpPolicy", "LstmPolicy"])
 def test_shared_model_holds_one_network_per_group(policy):
     # spread: 3 agents, one group of k = 3; twin critics, joint input
-    tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
+    tiny = TINY if policy == "MlpPolicy" else for_policy(policy, SEQUENCE_TINY)
     separate = MATD3(policy, discrete_spread(), **tiny)
     shared = MATD3(policy, discrete_spread(), **_with(tiny, share_parameters="all"))
     shared_no_id = MATD3(policy, discrete_spread(), **_with(tiny, share_parameters="all", agent_id=False))
@@ -141,7 +141,7 @@ def test_sharing_seeds_reproduce(mode):
 
 @pytest.mark.parametrize("policy", POLICIES)
 def test_sequence_and_facmac_with_sharing(policy, tmp_path):
-    tiny = TINY if policy == "MlpPolicy" else SEQUENCE_TINY
+    tiny = TINY if policy == "MlpPolicy" else for_policy(policy, SEQUENCE_TINY)
     env = make_vec_env(lambda: team_spread(3), seed=0)
     model = FACMAC(policy, env, seed=0, utilities="simulated", **_with(tiny, share_parameters="all"))
     model.learn(150)

@@ -203,8 +203,9 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # Back to the full capacity; a file written before the filled rows only were pickled holds all of them.
-        self.__dict__.update(state)
+        # Back to the full capacity; a file written before the filled rows only were pickled holds all of them, and
+        # one written before n-step returns has no n_steps (the loading model sets its own, load_replay_buffer).
+        self.__dict__.update({"n_steps": 1, "gamma": 0.99, **state})
         for name in self.array_names:
             filled = getattr(self, name)
             if len(filled) < self.buffer_size:
@@ -228,12 +229,12 @@ class MultiAgentReplayBuffer(ReplayBuffer):
         """Bytes held by the stored arrays."""
         return sum(getattr(self, name).nbytes for name in self.array_names)
 
-    def filled_state(self) -> dict[str, Any]:
+    def filled_snapshot(self) -> dict[str, Any]:
         """
         The buffer's content, for a training checkpoint: the filled rows of every array only (its size grows with
         the stored steps, not the capacity), the write position, and what the next step needs.
 
-        :return: ``{"arrays": {name: array}, "pos": ..., "full": ..., ...}``, for :meth:`restore_filled_state`
+        :return: ``{"arrays": {name: array}, "pos": ..., "full": ..., ...}``, for :meth:`restore_filled_snapshot`
         """
         rows = self.buffer_size if self.full else self.pos
         return {
@@ -245,23 +246,23 @@ class MultiAgentReplayBuffer(ReplayBuffer):
             "layout": self.layout,
         }
 
-    def restore_filled_state(self, state: dict[str, Any]) -> None:
+    def restore_filled_snapshot(self, snapshot: dict[str, Any]) -> None:
         """
-        Put back what :meth:`filled_state` returned, into a buffer of the same capacity, copies and agents.
+        Put back what :meth:`filled_snapshot` returned, into a buffer of the same capacity, copies and agents.
 
-        :param state: the saved state
+        :param snapshot: what :meth:`filled_snapshot` returned
         """
         mine = (self.buffer_size, self.n_copies, self.layout)
-        saved = (state["buffer_size"], state["n_copies"], state["layout"])
+        saved = (snapshot["buffer_size"], snapshot["n_copies"], snapshot["layout"])
         if saved != mine:
             raise ValueError(
                 f"The saved replay buffer holds {saved[0]} steps of {saved[1]} copies for {saved[2].describe()}; this "
                 f"one holds {mine[0]} steps of {mine[1]} copies for {mine[2].describe()}."
             )
         for name in self.array_names:
-            saved_rows = state["arrays"][name]
+            saved_rows = snapshot["arrays"][name]
             self._write(getattr(self, name), slice(len(saved_rows)), saved_rows)
-        self.pos, self.full = state["pos"], state["full"]
+        self.pos, self.full = snapshot["pos"], snapshot["full"]
 
     def _stored_steps(self) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -542,12 +543,12 @@ class SequenceReplayBuffer(MultiAgentReplayBuffer):
             self.episode_starts[1 : len(old_copies)] |= old_copies[1:] != old_copies[:-1]
         self._next_is_start = np.ones(old_copies.shape[1], dtype=bool)
 
-    def filled_state(self) -> dict[str, Any]:
-        return {**super().filled_state(), "next_is_start": self._next_is_start.copy()}
+    def filled_snapshot(self) -> dict[str, Any]:
+        return {**super().filled_snapshot(), "next_is_start": self._next_is_start.copy()}
 
-    def restore_filled_state(self, state: dict[str, Any]) -> None:
-        super().restore_filled_state(state)
-        self._next_is_start = state["next_is_start"].copy()
+    def restore_filled_snapshot(self, snapshot: dict[str, Any]) -> None:
+        super().restore_filled_snapshot(snapshot)
+        self._next_is_start = snapshot["next_is_start"].copy()
 
     def reset_episodes(self) -> None:
         """The env was reset: the next step of every copy starts an episode."""

@@ -3,12 +3,12 @@
 A checkpoint is one zip file:
 
 - ``model.zip``: SB3's own save of the model (parameters, optimizer states, counters, the last observations,
-  states, episode starts and sequence windows, the exploration noise object, the episode statistics);
+  global states, episode starts and sequence windows, the exploration noise object, the episode statistics);
 - ``buffer.npz``: the filled rows of the replay buffer's arrays (its size grows with the stored steps, not with
   the capacity);
-- ``state.pkl``: the random generators (python, numpy's global one, torch's, the model's own), the env copies as
-  they are (their worlds, step counts and generators, a scripted prey's too) with the VecEnv's running arrays, and
-  the buffer's write position.
+- ``state.pkl``, the run's snapshot: the random generators (python, numpy's global one, torch's, the model's own),
+  the env copies as they are (their worlds, step counts and generators, a scripted prey's too) with the VecEnv's
+  running arrays, and the buffer's write position.
 
 It is written to a temporary file in the same folder, flushed to disk, then renamed over the target: a kill during
 the write leaves the previous checkpoint intact and no partial file under the target's name.
@@ -39,25 +39,25 @@ SelfModel = TypeVar("SelfModel", bound="MultiAgentOffPolicyAlgorithm")
 FORMAT_VERSION = 1
 
 
-def _rng_states(model: "MultiAgentOffPolicyAlgorithm") -> dict[str, Any]:
-    states = {
+def _rng_snapshot(model: "MultiAgentOffPolicyAlgorithm") -> dict[str, Any]:
+    generators = {
         "python": random.getstate(),
         "numpy": np.random.get_state(),
         "torch": th.get_rng_state(),
         "model": model.np_random.bit_generator.state,
     }
     if th.cuda.is_available():
-        states["cuda"] = th.cuda.get_rng_state_all()
-    return states
+        generators["cuda"] = th.cuda.get_rng_state_all()
+    return generators
 
 
-def _set_rng_states(model: "MultiAgentOffPolicyAlgorithm", states: dict[str, Any]) -> None:
-    random.setstate(states["python"])
-    np.random.set_state(states["numpy"])
-    th.set_rng_state(states["torch"])
-    if "cuda" in states and th.cuda.is_available():
-        th.cuda.set_rng_state_all(states["cuda"])
-    model.np_random.bit_generator.state = states["model"]
+def _restore_rng_snapshot(model: "MultiAgentOffPolicyAlgorithm", generators: dict[str, Any]) -> None:
+    random.setstate(generators["python"])
+    np.random.set_state(generators["numpy"])
+    th.set_rng_state(generators["torch"])
+    if "cuda" in generators and th.cuda.is_available():
+        th.cuda.set_rng_state_all(generators["cuda"])
+    model.np_random.bit_generator.state = generators["model"]
 
 
 def save_checkpoint(model: "MultiAgentOffPolicyAlgorithm", path: str, compress: bool = False) -> str:
@@ -80,17 +80,17 @@ def save_checkpoint(model: "MultiAgentOffPolicyAlgorithm", path: str, compress: 
         path += ".ckpt"
     model_bytes = io.BytesIO()
     model.save(model_bytes)
-    buffer = model.replay_buffer.filled_state()
+    buffer = model.replay_buffer.filled_snapshot()
     arrays = buffer.pop("arrays")
     arrays_bytes = io.BytesIO()
     (np.savez_compressed if compress else np.savez)(arrays_bytes, **arrays)
-    state = {
+    snapshot = {
         "format": FORMAT_VERSION,
         "class": type(model).__name__,
         "num_timesteps": model.num_timesteps,
         "monitor_rows": model.env.monitor_rows,
-        "rng": _rng_states(model),
-        "env": model.env.run_state(),
+        "rng": _rng_snapshot(model),
+        "env": model.env.snapshot(),
         "buffer": buffer,
     }
     folder = os.path.dirname(os.path.abspath(path))
@@ -99,7 +99,7 @@ def save_checkpoint(model: "MultiAgentOffPolicyAlgorithm", path: str, compress: 
     try:
         with open(temporary, "wb") as file:
             with zipfile.ZipFile(file, "w", zipfile.ZIP_STORED) as archive:
-                archive.writestr("state.pkl", cloudpickle.dumps(state))
+                archive.writestr("state.pkl", cloudpickle.dumps(snapshot))
                 archive.writestr("model.zip", model_bytes.getvalue())
                 archive.writestr("buffer.npz", arrays_bytes.getvalue())
             file.flush()
@@ -119,8 +119,8 @@ def peek_checkpoint(path: str) -> dict[str, Any]:
     :return: ``{"class": algorithm name, "num_timesteps": ..., "monitor_rows": episodes in the monitor file}``
     """
     with zipfile.ZipFile(os.fspath(path)) as archive:
-        state = pickle.loads(archive.read("state.pkl"))
-    return {key: state[key] for key in ("class", "num_timesteps", "monitor_rows")}
+        snapshot = pickle.loads(archive.read("state.pkl"))
+    return {key: snapshot[key] for key in ("class", "num_timesteps", "monitor_rows")}
 
 
 def load_checkpoint(cls: type[SelfModel], path: str, env: Any = None, device: th.device | str = "auto") -> SelfModel:
@@ -138,25 +138,26 @@ def load_checkpoint(cls: type[SelfModel], path: str, env: Any = None, device: th
     :return: the model
     """
     with zipfile.ZipFile(os.fspath(path)) as archive:
-        state = pickle.loads(archive.read("state.pkl"))
-        if state.get("format") != FORMAT_VERSION:
-            raise ValueError(f"{path} is not a training checkpoint of this version (format {state.get('format')!r}).")
-        if state["class"] != cls.__name__:
-            raise TypeError(f"{path} is a checkpoint of {state['class']}; load it with {state['class']}.load_checkpoint.")
+        snapshot = pickle.loads(archive.read("state.pkl"))
+        if snapshot.get("format") != FORMAT_VERSION:
+            raise ValueError(f"{path} is not a training checkpoint of this version (format {snapshot.get('format')!r}).")
+        if snapshot["class"] != cls.__name__:
+            written_by = snapshot["class"]
+            raise TypeError(f"{path} is a checkpoint of {written_by}; load it with {written_by}.load_checkpoint.")
         model_bytes = io.BytesIO(archive.read("model.zip"))
         with np.load(io.BytesIO(archive.read("buffer.npz"))) as npz:
             arrays = {name: npz[name] for name in npz.files}
-    saved_env = pickle.loads(state["env"])
+    saved_env = pickle.loads(snapshot["env"])
     venv: MultiAgentVecEnv | MultiAgentVecNormalize
     if env is None:
-        # Building the VecEnv resets its copies; set_run_state below puts the saved ones in their place.
+        # Building the VecEnv resets its copies; restore_snapshot below puts the saved ones in their place.
         venv = MultiAgentVecEnv([functools.partial(cloudpickle.loads, blob) for blob in saved_env["envs"]])
-        if "normalizer" in saved_env:  # a normalised env: set_run_state below restores the statistics
+        if "normalizer" in saved_env:  # a normalised env: restore_snapshot below restores the statistics
             venv = MultiAgentVecNormalize(venv, **saved_env["normalizer"]["settings"])
     else:
         venv = to_multiagent_vec_env(env)
     model = cls.load(model_bytes, env=venv, device=device, force_reset=False)
-    venv.set_run_state(state["env"])
-    model.replay_buffer.restore_filled_state({**state["buffer"], "arrays": arrays})
-    _set_rng_states(model, state["rng"])
+    venv.restore_snapshot(snapshot["env"])
+    model.replay_buffer.restore_filled_snapshot({**snapshot["buffer"], "arrays": arrays})
+    _restore_rng_snapshot(model, snapshot["rng"])
     return model

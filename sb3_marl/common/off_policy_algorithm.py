@@ -30,7 +30,6 @@ from stable_baselines3.common.utils import (
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_marl.common import checkpoint
-from sb3_marl.common.actor_kinds import sequence_policy_names
 from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.buffers import MultiAgentReplayBuffer, SequenceReplayBuffer
 from sb3_marl.common.callbacks import EnvStepProgressBarCallback, check_eval_callbacks
@@ -39,7 +38,8 @@ from sb3_marl.common.env_util import make_vec_env, to_multiagent_vec_env
 from sb3_marl.common.exploration import check_exploration, exploration_now
 from sb3_marl.common.policies import AgentActor, AgentNetwork, MultiAgentPolicy
 from sb3_marl.common.precision import check_precision, resolve_precision
-from sb3_marl.common.sequence_policies import SequencePolicy
+from sb3_marl.common.sequence import SequencePolicy, sequence_policy_names
+from sb3_marl.common.sequence.saved import saved_policy_objects
 from sb3_marl.common.vec_env import MultiAgentVecEnv
 from sb3_marl.common.vec_normalize import MultiAgentVecNormalize
 
@@ -90,7 +90,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param verbose: 0 no output, 1 info, 2 debug
     :param device: PyTorch device
     :param seed: seed of the pseudo random generators (and of the env copies, ``seed + copy``)
-    :param seq_len: window length of sequence policies (``common/actor_kinds.py``: "LstmPolicy", "GruPolicy",
+    :param seq_len: window length of sequence policies (``common/sequence/``: "LstmPolicy", "GruPolicy",
         "AttentionPolicy", "TransformerPolicy"; default 5); not used by "MlpPolicy"
     :param precision: ``"fp32"``; ``"bf16"``: the update's matrix products in bfloat16 (autocast, on CPU and CUDA)
         in the networks where that pays, on hardware that computes bfloat16 natively (see ``bf16_networks``):
@@ -364,7 +364,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         SB3's ``load``, and the normalisation a model was trained with: a model saved with a
         :class:`~sb3_marl.common.vec_normalize.MultiAgentVecNormalize` gets its statistics back
         (``get_vec_normalize_env()``), and a raw ``env`` given here is wrapped in them; an env that is normalised
-        already keeps its own.
+        already keeps its own. Sequence actors saved before their policies moved to :mod:`sb3_marl.common.sequence`
+        load too (:func:`~sb3_marl.common.sequence.saved.saved_policy_objects`).
 
         :param path: the saved model (a path or a file-like object)
         :param env: the env to continue with (any form the constructor accepts), or None
@@ -375,6 +376,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         :param kwargs: attributes to set on the model
         :return: the model
         """
+        custom_objects = {**saved_policy_objects(path), **(custom_objects or {})}
         model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         # `_vec_normalize_env` is now the saved one (without its env), or None
         if model.env is not None:
@@ -424,7 +426,8 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         """
-        SB3's ``load_replay_buffer``; the loaded buffer samples with the model's generator.
+        SB3's ``load_replay_buffer``; the loaded buffer samples with the model's generator, and its returns with the
+        model's ``n_steps`` and ``gamma`` (it stores one-step transitions).
 
         :param path: the buffer's file
         :param truncate_last_traj: unused (for HER buffers in SB3)
@@ -434,6 +437,7 @@ class MultiAgentOffPolicyAlgorithm(OffPolicyAlgorithm):
         buffer.device = self.device
         buffer.place_storage()  # saved as numpy: back on this model's device with device_storage
         buffer.rng = self.np_random
+        buffer.n_steps, buffer.gamma = self.replay_buffer.n_steps, self.replay_buffer.gamma
         self.replay_buffer = buffer
 
     def _check_replay_buffer(self, buffer: Any, path: Any) -> None:

@@ -10,8 +10,14 @@ import torch as th
 from torch import nn
 
 
-def _uniform_fan_in_(tensor: th.Tensor, fan_in: int) -> None:
-    # nn.Linear's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), for each agent separately.
+def uniform_fan_in_(tensor: th.Tensor, fan_in: int) -> None:
+    """
+    nn.Linear's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), in place: every agent's slice alike (the
+    agent-batched layers, and the recurrent cells, which PyTorch initialises so with ``fan_in`` their hidden size).
+
+    :param tensor: the parameter
+    :param fan_in: its input size
+    """
     bound = 1.0 / math.sqrt(fan_in) if fan_in > 0 else 0.0
     nn.init.uniform_(tensor, -bound, bound)
 
@@ -28,7 +34,7 @@ def full_precision(module: Callable[..., th.Tensor], *inputs: th.Tensor) -> th.T
         return module(*(x.float() for x in inputs))
 
 
-def _compute_dtype(x: th.Tensor) -> th.dtype:
+def compute_dtype(x: th.Tensor) -> th.dtype:
     """The dtype autocast computes the products in (``x``'s own outside autocast)."""
     device = x.device.type
     return th.get_autocast_dtype(device) if th.is_autocast_enabled(device) else x.dtype
@@ -72,8 +78,8 @@ class AgentLinear(nn.Module):
         self.n_groups, self.in_features, self.out_features = n_groups, in_features, out_features
         self.weight = nn.Parameter(th.empty(n_groups, in_features, out_features))
         self.bias = nn.Parameter(th.empty(n_groups, 1, out_features))
-        _uniform_fan_in_(self.weight, in_features)
-        _uniform_fan_in_(self.bias, in_features)
+        uniform_fan_in_(self.weight, in_features)
+        uniform_fan_in_(self.bias, in_features)
 
     def forward(self, x: th.Tensor, n: int | None = None) -> th.Tensor:
         """
@@ -150,7 +156,7 @@ class AgentCriticInput(nn.Module):
         self.bias = nn.Parameter(th.empty(n_groups, 1, out_features))
         for param in (self.shared_weight, self.own_weight, self.bias):
             if param is not None:
-                _uniform_fan_in_(param, fan_in)
+                uniform_fan_in_(param, fan_in)
 
     def shared(self, x: th.Tensor) -> th.Tensor:
         """

@@ -258,8 +258,8 @@ class MultiAgentVecEnv(VecEnv):
         self._n_steps += 1
         return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
 
-    #: what :meth:`run_state` holds besides the env copies: everything a step reads or writes
-    _RUN_STATE = (
+    #: what :meth:`snapshot` holds besides the env copies: everything a step reads or writes
+    _SNAPSHOT_FIELDS = (
         "_obs",
         "_states",
         "_ep_returns",
@@ -271,13 +271,13 @@ class MultiAgentVecEnv(VecEnv):
         "agent_reduction",
     )
 
-    def run_state(self) -> bytes:
+    def snapshot(self) -> bytes:
         """
         Everything the next steps depend on, for a training checkpoint: each env copy as it is (its world, its step
         count, its random generators, a scripted prey's too), pickled, and the VecEnv's own arrays (the current
         observations and states, the running episode returns and lengths, the seeds of the next resets).
 
-        :return: the state, to pass to :meth:`set_run_state`
+        :return: the snapshot, to pass to :meth:`restore_snapshot`
         """
         try:
             envs = [_dumps_as_is(env) for env in self.envs]
@@ -286,21 +286,21 @@ class MultiAgentVecEnv(VecEnv):
                 f"The env copies cannot be pickled for a checkpoint ({error}); build them with render_mode=None or "
                 "'rgb_array'."
             ) from error
-        own = {name: getattr(self, name) for name in self._RUN_STATE}
+        own = {name: getattr(self, name) for name in self._SNAPSHOT_FIELDS}
         return cloudpickle.dumps({"layout": self.layout, "envs": envs, "own": own, "elapsed": time.time() - self._t_start})
 
-    def set_run_state(self, state: bytes) -> None:
+    def restore_snapshot(self, snapshot: bytes) -> None:
         """
-        Continue from :meth:`run_state` (of a VecEnv with the same agents, spaces and number of copies): the env
+        Continue from :meth:`snapshot` (of a VecEnv with the same agents, spaces and number of copies): the env
         copies are replaced by the saved ones. The monitor file, if any, is this VecEnv's own; its episode times go
         on from the saved run's.
 
-        :param state: what :meth:`run_state` returned
+        :param snapshot: what :meth:`snapshot` returned
         """
-        saved = cloudpickle.loads(state)
+        saved = cloudpickle.loads(snapshot)
         if saved["layout"] != self.layout or len(saved["envs"]) != self.n_copies:
             raise ValueError(
-                f"The saved env state is of {len(saved['envs'])} copies with {saved['layout'].describe()}; this VecEnv "
+                f"The env snapshot is of {len(saved['envs'])} copies with {saved['layout'].describe()}; this VecEnv "
                 f"has {self.n_copies} copies with {self.layout.describe()}."
             )
         for env in self.envs:

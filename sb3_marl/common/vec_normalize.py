@@ -222,24 +222,24 @@ class MultiAgentVecNormalize(VecNormalize):
 
     # --- checkpoints ------------------------------------------------------------------------------------------------
     #: what a training checkpoint keeps besides the env: the statistics and what the next step reads
-    _RUN_STATE = ("obs_rms", "state_rms", "ret_rms", "returns", "old_obs", "old_reward")
+    _SNAPSHOT_FIELDS = ("obs_rms", "state_rms", "ret_rms", "returns", "old_obs", "old_reward")
 
-    def run_state(self) -> bytes:
+    def snapshot(self) -> bytes:
         """
-        The wrapped env's :meth:`~sb3_marl.common.vec_env.MultiAgentVecEnv.run_state`, with the statistics under
+        The wrapped env's :meth:`~sb3_marl.common.vec_env.MultiAgentVecEnv.snapshot`, with the statistics under
         ``"normalizer"``.
         """
-        state = pickle.loads(self.venv.run_state())
-        state["normalizer"] = {"settings": self.settings(), **{name: getattr(self, name) for name in self._RUN_STATE}}
-        return cloudpickle.dumps(state)
+        snapshot = pickle.loads(self.venv.snapshot())
+        snapshot["normalizer"] = {"settings": self.settings(), **{name: getattr(self, name) for name in self._SNAPSHOT_FIELDS}}
+        return cloudpickle.dumps(snapshot)
 
-    def set_run_state(self, state: bytes) -> None:
-        """Continue from :meth:`run_state`: the env's copies and the statistics."""
-        self.venv.set_run_state(state)
-        saved = pickle.loads(state).get("normalizer")
+    def restore_snapshot(self, snapshot: bytes) -> None:
+        """Continue from :meth:`snapshot`: the env's copies and the statistics."""
+        self.venv.restore_snapshot(snapshot)
+        saved = pickle.loads(snapshot).get("normalizer")
         if saved is None:
-            raise ValueError("The saved env state has no normalisation statistics: it was not of a normalised env.")
-        for name in self._RUN_STATE:
+            raise ValueError("The env snapshot has no normalisation statistics: it was not of a normalised env.")
+        for name in self._SNAPSHOT_FIELDS:
             setattr(self, name, deepcopy(saved[name]))
 
     def settings(self) -> dict[str, Any]:

@@ -5,11 +5,10 @@ from typing import Any
 import torch as th
 from torch import nn
 
-from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
 from sb3_marl.common.agent_groups import AgentGroups
 from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.policies import AgentNetwork, MultiAgentCritic, MultiAgentPolicy
-from sb3_marl.common.sequence_policies import SequencePolicy
+from sb3_marl.common.sequence import SEQUENCE_POLICIES, AttentionPolicy, GruPolicy, LstmPolicy, TransformerPolicy
 from sb3_marl.common.torch_layers import full_precision
 
 MIXERS = ("nonmonotonic", "monotonic", "vdn")
@@ -205,19 +204,27 @@ class FACMACPolicy(MultiAgentPolicy):
 MlpPolicy = FACMACPolicy
 
 
-def _with_factored_critic(sequence_policy: type[SequencePolicy]) -> type[FACMACPolicy]:
-    """FACMAC's policy with the actors of a sequence kind: ``FACMAC<Name>``, e.g. ``FACMACLstmPolicy``."""
-    name = f"FACMAC{sequence_policy.__name__}"
-    doc = f"FACMAC with the actors of :class:`~{sequence_policy.__module__}.{sequence_policy.__name__}`."
-    return type(name, (sequence_policy, FACMACPolicy), {"__doc__": doc, "__module__": __name__})
+# FACMAC with each sequence kind's actors: the kind's policy first, so its hyperparameters and actor come from it
+class FACMACLstmPolicy(LstmPolicy, FACMACPolicy):
+    """FACMAC with the actors of :class:`~sb3_marl.common.sequence.lstm.LstmPolicy`."""
 
 
-#: FACMAC's policy per sequence actor kind, for every registered kind
+class FACMACGruPolicy(GruPolicy, FACMACPolicy):
+    """FACMAC with the actors of :class:`~sb3_marl.common.sequence.gru.GruPolicy`."""
+
+
+class FACMACAttentionPolicy(AttentionPolicy, FACMACPolicy):
+    """FACMAC with the actors of :class:`~sb3_marl.common.sequence.attention.AttentionPolicy`."""
+
+
+class FACMACTransformerPolicy(TransformerPolicy, FACMACPolicy):
+    """FACMAC with the actors of :class:`~sb3_marl.common.sequence.attention.TransformerPolicy`."""
+
+
+#: FACMAC's policy per sequence actor kind (a test checks that every registered kind has one)
 FACMAC_SEQUENCE_POLICIES: dict[str, type[FACMACPolicy]] = {
-    kind: _with_factored_critic(policy) for kind, policy in SEQUENCE_POLICIES.items()
+    policy.kind: policy for policy in (FACMACLstmPolicy, FACMACGruPolicy, FACMACAttentionPolicy, FACMACTransformerPolicy)
 }
-# Module attributes by their names, as saved models refer to a policy class (FACMACLstmPolicy, ...)
-globals().update({policy.__name__: policy for policy in FACMAC_SEQUENCE_POLICIES.values()})
 
 #: ``policy=`` by name, as MATD3's (the FACMAC classes behind the same names)
 POLICY_ALIASES = {

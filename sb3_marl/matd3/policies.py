@@ -1,9 +1,7 @@
 """The policy aliases of MATD3 and its special cases: every agent's actors and critics in one agent-batched policy."""
 
-from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
-from sb3_marl.common.gru import GruPolicy
 from sb3_marl.common.policies import MultiAgentPolicy
-from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, TransformerPolicy
+from sb3_marl.common.sequence import SEQUENCE_POLICIES, AttentionPolicy, GruPolicy, LstmPolicy, TransformerPolicy
 
 MlpPolicy = MultiAgentPolicy
 

@@ -14,7 +14,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3
 from sb3_marl.common import env_util
-from sb3_marl.common.actor_kinds import SEQUENCE_POLICIES
+from sb3_marl.common.sequence import SEQUENCE_POLICIES
 
 _missing = [name for name in ("rl_zoo3", "optuna", "yaml") if importlib.util.find_spec(name) is None]
 if _missing:
@@ -34,7 +34,7 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {
     "facmac_sim": FACMAC,
     "facmac_staged": FACMAC,
 }
-#: ``maddpg_<kind>``: MADDPG with each registered sequence actor (``common/actor_kinds.py``)
+#: ``maddpg_<kind>``: MADDPG with each registered sequence actor (``common/sequence/``)
 SEQUENCE_ALGOS = [f"maddpg_{kind}" for kind in SEQUENCE_POLICIES]
 ALGOS.update(dict.fromkeys(SEQUENCE_ALGOS, MADDPG))
 

@@ -1,14 +1,18 @@
 """
-The sequence actor kinds, in one registry that the algorithms' policy aliases, FACMAC's policies, the zoo's
+The sequence actors, one module per kind (:mod:`.lstm`, :mod:`.gru`, :mod:`.attention`), on what they share
+(:mod:`.base`), and their registry, which the algorithms' policy aliases, FACMAC's policies, the zoo's
 ``maddpg_<kind>`` names and the error texts read.
 
-A new kind is a module with its extractor and its :class:`~sb3_marl.common.sequence_policies.SequencePolicy`
-subclass (``kind``, ``bf16_min_seq_len``, ``make_extractor``; :mod:`sb3_marl.common.gru` is one),
-added to :data:`SEQUENCE_POLICIES` below, with a zoo hyperparameter file ``maddpg_<kind>.yml``.
+A new kind is a module with its extractor and its :class:`~sb3_marl.common.sequence.base.SequencePolicy` subclass
+(``kind``, ``bf16_min_seq_len``, its hyperparameters, ``make_extractor``; :mod:`.gru` is one), added to
+:data:`SEQUENCE_POLICIES` below, with a FACMAC policy in :mod:`sb3_marl.facmac.policies` and a zoo hyperparameter
+file ``maddpg_<kind>.yml``.
 """
 
-from sb3_marl.common.gru import GruPolicy
-from sb3_marl.common.sequence_policies import AttentionPolicy, LstmPolicy, SequencePolicy, TransformerPolicy
+from sb3_marl.common.sequence.attention import AttentionPolicy, TransformerPolicy
+from sb3_marl.common.sequence.base import SequencePolicy
+from sb3_marl.common.sequence.gru import GruPolicy
+from sb3_marl.common.sequence.lstm import LstmPolicy
 
 #: every sequence actor's policy, by its ``kind``
 SEQUENCE_POLICIES: dict[str, type[SequencePolicy]] = {
@@ -19,3 +23,14 @@ SEQUENCE_POLICIES: dict[str, type[SequencePolicy]] = {
 def sequence_policy_names() -> list[str]:
     """The sequence policies' names, as ``policy=`` takes them (``"LstmPolicy"``, ...)."""
     return [policy.__name__ for policy in SEQUENCE_POLICIES.values()]
+
+
+__all__ = [
+    "SEQUENCE_POLICIES",
+    "AttentionPolicy",
+    "GruPolicy",
+    "LstmPolicy",
+    "SequencePolicy",
+    "TransformerPolicy",
+    "sequence_policy_names",
+]

@@ -1,10 +1,15 @@
-"""Agent-batched self-attention: the block, with its last position folded when only the current step is read."""
+"""
+The self-attention and Transformer actors (the paper's MADDPG-ATTENTIONactor and MADDPG-TRANSactor): agent-batched
+attention blocks over the window, the last block computing the current step's output only.
+"""
 
 import math
+from typing import Any, cast
 
 import torch as th
 from torch import nn
 
+from sb3_marl.common.sequence.base import SequencePolicy
 from sb3_marl.common.torch_layers import AgentLayerNorm, AgentLinear
 
 
@@ -141,3 +146,117 @@ class AgentAttentionBlock(nn.Module):
             value_bias = value_bias * weights.sum(-1, keepdim=True)
         y = (y + value_bias).reshape(groups, batch, d_model)
         return self._feed_forward(self.norm1(queries + self._drop(self.out(y))))
+
+
+class AgentAttentionExtractor(nn.Module):
+    """
+    Each agent's window embedded, coded by position and passed through attention blocks, read at the last (current)
+    position.
+
+    :param n_groups: number of agents
+    :param input_dim: observation size
+    :param seq_len: window length
+    :param hidden_size: attention width
+    :param n_heads: attention heads
+    :param ff_dim: feed-forward width of each block (None: attention only)
+    :param dropout: attention and feed-forward dropout
+    :param n_blocks: attention blocks
+    """
+
+    def __init__(
+        self,
+        n_groups: int,
+        input_dim: int,
+        seq_len: int,
+        hidden_size: int,
+        n_heads: int,
+        ff_dim: int | None,
+        dropout: float,
+        n_blocks: int = 1,
+    ):
+        super().__init__()
+        self.features_dim = hidden_size
+        #: the last attention block computes the last position's output only, folding its key and value projections
+        #: (and, for a single block, the embedding) into the query and the weights (False: every position's, the
+        #: reference)
+        self.last_query_only = True
+        self.embed = AgentLinear(n_groups, input_dim, hidden_size)
+        self.register_buffer("positions", sinusoidal_positions(seq_len, hidden_size), persistent=False)
+        self.blocks = nn.ModuleList(
+            AgentAttentionBlock(n_groups, hidden_size, n_heads, ff_dim, dropout) for _ in range(n_blocks)
+        )
+
+    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        :param windows: (n_groups, batch, seq_len, input_dim), zeros at masked positions
+        :param mask: (batch, seq_len), True on real steps; the last position is always real
+        :return: (n_groups, batch, features_dim)
+        """
+        groups, batch, seq_len, _ = windows.shape
+        if self.last_query_only and len(self.blocks) == 1:
+            # the one block folds the embedding in: only the last position is embedded
+            only, positions = cast(AgentAttentionBlock, self.blocks[0]), cast(th.Tensor, self.positions)
+            last = self.embed(windows[:, :, -1]) + positions[-1]
+            return only.forward_last(last, mask, windows, (self.embed, positions))
+        x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
+        x = x.view(groups, batch * seq_len, -1)
+        for block in self.blocks[:-1]:
+            x = block(x, mask)
+        if self.last_query_only:
+            return self.blocks[-1](x, mask, last_only=True)
+        return self.blocks[-1](x, mask).view(groups, batch, seq_len, -1)[:, :, -1]
+
+
+class AttentionPolicy(SequencePolicy):
+    """
+    One self-attention layer with residual and LayerNorm over the window (MADDPG-ATTENTIONactor).
+
+    :param seq_len: window length (set by the algorithm's ``seq_len``)
+    :param hidden_size: attention width
+    :param n_heads: attention heads (the paper: 4)
+    :param dropout: attention dropout (the paper: 0.1); off in target networks and at prediction
+    """
+
+    kind = "attention"
+
+    def __init__(
+        self, *args: Any, seq_len: int = 5, hidden_size: int = 64, n_heads: int = 4, dropout: float = 0.1, **kwargs: Any
+    ):
+        extractor_kwargs = {"hidden_size": hidden_size, "n_heads": n_heads, "dropout": dropout}
+        super().__init__(*args, seq_len=seq_len, extractor_kwargs=extractor_kwargs, **kwargs)
+
+    def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
+        return AgentAttentionExtractor(n_groups, input_dim, self.seq_len, ff_dim=None, **extractor_kwargs)
+
+
+class TransformerPolicy(SequencePolicy):
+    """
+    Transformer encoder actors over the window (MADDPG-TRANSactor).
+
+    :param seq_len: window length (set by the algorithm's ``seq_len``)
+    :param hidden_size: model width
+    :param n_heads: attention heads (the paper: 4)
+    :param ff_dim: feed-forward width (the paper: 256)
+    :param dropout: attention and feed-forward dropout (the paper: 0.1); off in target networks and at prediction
+    :param n_layers: encoder layers
+    """
+
+    kind = "transformer"
+
+    def __init__(
+        self,
+        *args: Any,
+        seq_len: int = 5,
+        hidden_size: int = 64,
+        n_heads: int = 4,
+        ff_dim: int = 256,
+        dropout: float = 0.1,
+        n_layers: int = 1,
+        **kwargs: Any,
+    ):
+        extractor_kwargs = {"hidden_size": hidden_size, "n_heads": n_heads, "ff_dim": ff_dim, "dropout": dropout}
+        super().__init__(*args, seq_len=seq_len, extractor_kwargs={**extractor_kwargs, "n_layers": n_layers}, **kwargs)
+
+    def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
+        settings = dict(extractor_kwargs)
+        return AgentAttentionExtractor(n_groups, input_dim, self.seq_len, n_blocks=settings.pop("n_layers"), **settings)

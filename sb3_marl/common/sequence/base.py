@@ -1,4 +1,7 @@
-"""Sequence actors (LSTM, self-attention, Transformer) over a window of each agent's last observations.
+"""
+What every sequence actor shares: the actor over a window of each agent's last observations, and the policy that
+keeps the rolling windows at execution. The kinds (:mod:`.lstm`, :mod:`.gru`, :mod:`.attention`) add their extractor
+and their own hyperparameters.
 
 The actor of agent a decides u_a at step t from its last ``seq_len`` observations (paper section
 "MADDPG-LSTMactor"); the critics stay MLPs on the current step. At execution the rolling window is the policy's
@@ -6,6 +9,7 @@ The actor of agent a decides u_a at step t from its last ``seq_len`` observation
 states, and reset where ``episode_start`` is true.
 """
 
+from abc import abstractmethod
 from collections.abc import Callable
 from typing import Any, ClassVar, cast
 
@@ -16,83 +20,11 @@ from torch import nn
 
 from sb3_marl.common.agent_groups import AgentGrouping, AgentGroups
 from sb3_marl.common.agent_layout import AgentLayout
+from sb3_marl.common.distributions import make_action_head
+from sb3_marl.common.policies import AgentActor, MultiAgentPolicy
+from sb3_marl.common.torch_layers import AgentMlp
 
 #: the policy state of sequence policies: windows (n_copies, n_agents, seq_len, obs_dim) and mask (n_copies, seq_len)
-from sb3_marl.common.attention import AgentAttentionBlock, sinusoidal_positions
-from sb3_marl.common.distributions import make_action_head
-from sb3_marl.common.lstm import AgentLSTM
-from sb3_marl.common.policies import AgentActor, MultiAgentPolicy
-from sb3_marl.common.torch_layers import AgentLinear, AgentMlp
-
-
-class AgentSequenceExtractor(nn.Module):
-    """
-    Features of each agent's window of observations, read at the last (current) position.
-
-    :param n_groups: number of agents
-    :param input_dim: observation size
-    :param seq_len: window length
-    :param kind: ``"lstm"``, ``"attention"`` (one self-attention layer) or ``"transformer"`` (encoder layers)
-    :param hidden_size: LSTM hidden size / attention width
-    :param n_heads: attention heads
-    :param ff_dim: Transformer feed-forward width
-    :param dropout: attention and feed-forward dropout
-    :param n_layers: Transformer encoder layers
-    """
-
-    def __init__(
-        self,
-        n_groups: int,
-        input_dim: int,
-        seq_len: int,
-        kind: str,
-        hidden_size: int = 64,
-        n_heads: int = 4,
-        ff_dim: int = 256,
-        dropout: float = 0.1,
-        n_layers: int = 1,
-    ):
-        super().__init__()
-        if kind not in ("lstm", "attention", "transformer"):
-            raise ValueError(f"Unknown sequence extractor {kind!r}; expected 'lstm', 'attention' or 'transformer'.")
-        self.kind, self.features_dim = kind, hidden_size
-        #: the last attention block computes the last position's output only, folding its key and value projections
-        #: (and, for a single block, the embedding) into the query and the weights (False: every position's, the
-        #: reference)
-        self.last_query_only = True
-        if kind == "lstm":
-            self.lstm = AgentLSTM(n_groups, input_dim, hidden_size)
-            return
-        self.embed = AgentLinear(n_groups, input_dim, hidden_size)
-        self.register_buffer("positions", sinusoidal_positions(seq_len, hidden_size), persistent=False)
-        n_blocks, block_ff = (1, None) if kind == "attention" else (n_layers, ff_dim)
-        self.blocks = nn.ModuleList(
-            AgentAttentionBlock(n_groups, hidden_size, n_heads, block_ff, dropout) for _ in range(n_blocks)
-        )
-
-    def forward(self, windows: th.Tensor, mask: th.Tensor) -> th.Tensor:
-        """
-        :param windows: (n_groups, batch, seq_len, input_dim), zeros at masked positions
-        :param mask: (batch, seq_len), True on real steps; the last position is always real
-        :return: (n_groups, batch, features_dim)
-        """
-        if self.kind == "lstm":
-            return self.lstm(windows, mask)
-        groups, batch, seq_len, _ = windows.shape
-        if self.last_query_only and len(self.blocks) == 1:
-            # the one block folds the embedding in: only the last position is embedded
-            only, positions = cast(AgentAttentionBlock, self.blocks[0]), cast(th.Tensor, self.positions)
-            last = self.embed(windows[:, :, -1]) + positions[-1]
-            return only.forward_last(last, mask, windows, (self.embed, positions))
-        x = self.embed(windows.reshape(groups, batch * seq_len, -1)).view(groups, batch, seq_len, -1) + self.positions
-        x = x.view(groups, batch * seq_len, -1)
-        for block in self.blocks[:-1]:
-            x = block(x, mask)
-        if self.last_query_only:
-            return self.blocks[-1](x, mask, last_only=True)
-        return self.blocks[-1](x, mask).view(groups, batch, seq_len, -1)[:, :, -1]
-
-
 WindowState = tuple[np.ndarray, np.ndarray]
 
 
@@ -147,43 +79,22 @@ class SequenceActor(AgentActor):
 class SequencePolicy(MultiAgentPolicy):
     """
     Sequence actors and MLP critics (see :class:`~sb3_marl.common.policies.MultiAgentPolicy` for the other
-    parameters). Subclasses fix :attr:`kind`.
+    parameters). A kind subclasses it with :attr:`kind`, its own hyperparameters as keyword arguments, which it passes
+    on as ``extractor_kwargs``, and :meth:`make_extractor`.
 
     :param seq_len: window length (set by the algorithm's ``seq_len``)
-    :param hidden_size: LSTM hidden size / attention width
-    :param n_heads: attention heads (the paper: 4)
-    :param ff_dim: Transformer feed-forward width (the paper: 256)
-    :param dropout: attention and feed-forward dropout (the paper: 0.1); off in target networks and at prediction
-    :param n_layers: Transformer encoder layers
+    :param extractor_kwargs: the kind's hyperparameters, as :meth:`make_extractor` takes them
     """
 
-    #: the sequence extractor's name (the registry's key, :data:`sb3_marl.common.actor_kinds.SEQUENCE_POLICIES`)
+    #: the sequence extractor's name (the registry's key, :data:`sb3_marl.common.sequence.SEQUENCE_POLICIES`)
     kind: ClassVar[str]
     #: the shortest window at which the actor's update runs faster with bfloat16 products (None: at none measured)
     bf16_min_seq_len: ClassVar[int | None] = None
 
-    def __init__(
-        self,
-        *args: Any,
-        seq_len: int = 5,
-        hidden_size: int = 64,
-        n_heads: int = 4,
-        ff_dim: int = 256,
-        dropout: float = 0.1,
-        n_layers: int = 1,
-        **kwargs: Any,
-    ):
+    def __init__(self, *args: Any, seq_len: int = 5, extractor_kwargs: dict[str, Any], **kwargs: Any):
         if isinstance(seq_len, bool) or not isinstance(seq_len, int) or seq_len < 1:
             raise ValueError(f"seq_len is the window length: an integer >= 1, got {seq_len!r}.")
-        sequence_kwargs = {
-            "seq_len": seq_len,
-            "hidden_size": hidden_size,
-            "n_heads": n_heads,
-            "ff_dim": ff_dim,
-            "dropout": dropout,
-            "n_layers": n_layers,
-        }
-        super().__init__(*args, actor_kwargs=sequence_kwargs, **kwargs)
+        super().__init__(*args, actor_kwargs={"seq_len": seq_len, **extractor_kwargs}, **kwargs)
 
     @property
     def seq_len(self) -> int:
@@ -196,16 +107,16 @@ class SequencePolicy(MultiAgentPolicy):
             gains |= {"actor"}
         return gains
 
+    @abstractmethod
     def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
         """
-        The sequence extractor of this kind (a subclass for a new kind overrides it).
+        The sequence extractor of this kind.
 
         :param n_groups: the agents (or groups sharing one network)
         :param input_dim: the size of each window step
-        :param extractor_kwargs: ``hidden_size``, ``n_heads``, ``ff_dim``, ``dropout``, ``n_layers``
-        :return: a module ``(windows, mask) -> (n_groups, batch, features_dim)``
+        :param extractor_kwargs: the kind's hyperparameters
+        :return: a module ``(windows, mask) -> (n_groups, batch, features_dim)`` with a ``features_dim``
         """
-        return AgentSequenceExtractor(n_groups, input_dim, self.seq_len, self.kind, **extractor_kwargs)
 
     def _make_actor(self, net_arch: list[int]) -> AgentActor:
         extractor_kwargs = {key: value for key, value in self.actor_kwargs.items() if key != "seq_len"}
@@ -284,24 +195,3 @@ class SequencePolicy(MultiAgentPolicy):
             th.as_tensor(windows, device=self.device).transpose(0, 1),  # (n_agents, n_copies, seq_len, obs_dim)
             th.as_tensor(mask, device=self.device),
         )
-
-
-class LstmPolicy(SequencePolicy):
-    """LSTM actors over the window (MADDPG-LSTMactor)."""
-
-    kind = "lstm"
-    # bfloat16 pays for the LSTM actor's update at a 20-step window, not at 5 or 50 (docs/benchmarks.md, ``precision="bf16"``)
-    bf16_min_seq_len = 20
-
-
-class AttentionPolicy(SequencePolicy):
-    """One self-attention layer with residual and LayerNorm over the window (MADDPG-ATTENTIONactor)."""
-
-    kind = "attention"
-
-
-class TransformerPolicy(SequencePolicy):
-    """Transformer encoder actors over the window (MADDPG-TRANSactor)."""
-
-    kind = "transformer"
-

@@ -1,7 +1,7 @@
 """
 The GRU actor: a GRU per agent over the window, all agents in one call per time step, as the LSTM's
-(:class:`~sb3_marl.common.lstm.AgentLSTM`). GRU is the recurrent cell of FACMAC's and EPyMARL's agents.
-Not in the paper: this project's fourth sequence actor, registered in :mod:`sb3_marl.common.actor_kinds`.
+(:class:`~sb3_marl.common.sequence.lstm.AgentLSTM`). GRU is the recurrent cell of FACMAC's and EPyMARL's agents.
+Not in the paper: this project's fourth sequence actor, registered in :mod:`sb3_marl.common.sequence`.
 """
 
 from typing import Any, ClassVar
@@ -9,8 +9,8 @@ from typing import Any, ClassVar
 import torch as th
 from torch import nn
 
-from sb3_marl.common.sequence_policies import SequencePolicy
-from sb3_marl.common.torch_layers import AgentLinear, _compute_dtype, _uniform_fan_in_
+from sb3_marl.common.sequence.base import SequencePolicy
+from sb3_marl.common.torch_layers import AgentLinear, compute_dtype, uniform_fan_in_
 
 
 class AgentGRU(nn.Module):
@@ -34,7 +34,7 @@ class AgentGRU(nn.Module):
         # the hidden side's bias stays apart: the new gate scales it by the reset gate
         self.hidden_bias = nn.Parameter(th.empty(n_groups, 1, 3 * hidden_size))
         for param in (self.input_gates.weight, self.input_gates.bias, self.hidden_gates, self.hidden_bias):
-            _uniform_fan_in_(param, hidden_size)  # nn.GRU's initialisation
+            uniform_fan_in_(param, hidden_size)  # nn.GRU's initialisation
 
     def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """
@@ -44,7 +44,7 @@ class AgentGRU(nn.Module):
         """
         groups, batch, seq_len, _ = x.shape
         keep = mask.to(x.dtype).t().reshape(seq_len, 1, batch, 1)
-        dtype = _compute_dtype(x)
+        dtype = compute_dtype(x)
         weight, bias = self.hidden_gates.to(dtype), self.hidden_bias.to(dtype)  # cast once under autocast
         size = self.hidden_size
         h = x.new_zeros(groups, batch, size)
@@ -58,10 +58,17 @@ class AgentGRU(nn.Module):
 
 
 class GruPolicy(SequencePolicy):
-    """GRU actors over the window (this project's; FACMAC's and EPyMARL's recurrent agents use a GRU cell)."""
+    """
+    GRU actors over the window (this project's; FACMAC's and EPyMARL's recurrent agents use a GRU cell).
+
+    :param seq_len: window length (set by the algorithm's ``seq_len``)
+    :param hidden_size: GRU hidden size
+    """
 
     kind = "gru"
 
+    def __init__(self, *args: Any, seq_len: int = 5, hidden_size: int = 64, **kwargs: Any):
+        super().__init__(*args, seq_len=seq_len, extractor_kwargs={"hidden_size": hidden_size}, **kwargs)
+
     def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
-        # the other sequence arguments (heads, feed-forward width, dropout, layers) are the attention actors'
         return AgentGRU(n_groups, input_dim, extractor_kwargs["hidden_size"])

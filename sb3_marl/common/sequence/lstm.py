@@ -1,13 +1,17 @@
-"""The agent-batched LSTM: each step's gates computed at that step, in place, and the window's backward by hand."""
+"""
+The LSTM actor (the paper's MADDPG-LSTMactor): the agent-batched LSTM, each step's gates computed at that step, in
+place, and the window's backward by hand.
+"""
 
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import torch as th
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-from sb3_marl.common.torch_layers import AgentLinear, _compute_dtype, _uniform_fan_in_
+from sb3_marl.common.sequence.base import SequencePolicy
+from sb3_marl.common.torch_layers import AgentLinear, compute_dtype, uniform_fan_in_
 
 
 def _lstm_cell(gates: th.Tensor, c: th.Tensor, keep: th.Tensor) -> tuple[th.Tensor, th.Tensor, tuple[th.Tensor, ...]]:
@@ -79,7 +83,7 @@ class _LstmLayer(th.autograd.Function):
     ) -> th.Tensor:
         groups, seq_len, batch, _ = x.shape
         # the products in autocast's dtype, cast once (a no-op in fp32)
-        dtype = _compute_dtype(x)
+        dtype = compute_dtype(x)
         x, input_weight, input_bias, weight = (t.to(dtype) for t in (x, input_weight, input_bias, hidden_gates))
         c = keep.new_zeros(groups, batch, hidden_gates.shape[1])
         hs: list[th.Tensor] = []
@@ -128,21 +132,22 @@ class AgentLSTM(nn.Module):
 
     :param n_groups: number of agents
     :param input_dim: input size
-    :param hidden_size: LSTM hidden size
+    :param hidden_size: LSTM hidden size, the features the actor's head reads
     """
 
     group_dims: ClassVar[dict[str, int]] = {"hidden_gates": 0}
 
     def __init__(self, n_groups: int, input_dim: int, hidden_size: int):
         super().__init__()
-        self.hidden_size = hidden_size
+        self.hidden_size = self.features_dim = hidden_size
         self.input_gates = AgentLinear(n_groups, input_dim, 4 * hidden_size)
         self.hidden_gates = nn.Parameter(th.empty(n_groups, hidden_size, 4 * hidden_size))
         for param in (self.input_gates.weight, self.input_gates.bias, self.hidden_gates):
-            _uniform_fan_in_(param, hidden_size)  # nn.LSTM's initialisation
+            uniform_fan_in_(param, hidden_size)  # nn.LSTM's initialisation
         #: the recurrence backpropagates by hand (False: through autograd step by step, the reference; the same values
         #: up to the order of the weight gradients' sums)
         self.hand_backward = True
+        self.register_load_state_dict_pre_hook(_unnest_legacy_keys)
 
     def forward(self, x: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """
@@ -157,7 +162,7 @@ class AgentLSTM(nn.Module):
             # time-major: each step's input, and the gates' gradient, are contiguous (without gradients, the loop
             # below: it keeps no step's tensors)
             return _LstmLayer.apply(x.transpose(1, 2).contiguous(), linear.weight, linear.bias, self.hidden_gates, keep)
-        weight = self.hidden_gates.to(_compute_dtype(x))  # cast once under autocast, as in-place products are not
+        weight = self.hidden_gates.to(compute_dtype(x))  # cast once under autocast, as in-place products are not
         h = x.new_zeros(groups, batch, self.hidden_size)
         c = x.new_zeros(groups, batch, self.hidden_size)
         # each step's input half when it is needed: no window-sized gate tensor (unbind, not x[:, :, t]: each
@@ -168,3 +173,31 @@ class AgentLSTM(nn.Module):
                 gates.baddbmm_(h.to(weight.dtype), weight)
             h, c, _ = _lstm_cell(gates, c, keep[t])
         return h
+
+
+def _unnest_legacy_keys(module: nn.Module, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+    """
+    Read the parameters of models saved before the LSTM was the actor's extractor itself, when it sat in a wrapper
+    as its ``lstm`` (``actor.extractor.lstm.hidden_gates``, now ``actor.extractor.hidden_gates``).
+    """
+    for key in [key for key in state_dict if key.startswith(prefix + "lstm.")]:
+        state_dict[prefix + key[len(prefix) + len("lstm.") :]] = state_dict.pop(key)
+
+
+class LstmPolicy(SequencePolicy):
+    """
+    LSTM actors over the window (MADDPG-LSTMactor).
+
+    :param seq_len: window length (set by the algorithm's ``seq_len``)
+    :param hidden_size: LSTM hidden size
+    """
+
+    kind = "lstm"
+    # bfloat16 pays for the LSTM actor's update at a 20-step window, not at 5 or 50 (docs/benchmarks.md, ``precision="bf16"``)
+    bf16_min_seq_len = 20
+
+    def __init__(self, *args: Any, seq_len: int = 5, hidden_size: int = 64, **kwargs: Any):
+        super().__init__(*args, seq_len=seq_len, extractor_kwargs={"hidden_size": hidden_size}, **kwargs)
+
+    def make_extractor(self, n_groups: int, input_dim: int, **extractor_kwargs: Any) -> nn.Module:
+        return AgentLSTM(n_groups, input_dim, extractor_kwargs["hidden_size"])

@@ -2,7 +2,8 @@
 #
 # One entry per paper scenario, from the paper's hyperparameter tables (Table 2, and Tables 3-7 of its appendix).
 # Common to all (Table 2): 2,000,000 steps, 100-step episodes, epsilon 0.1, noise rate 0.1, gamma 0.95,
-# critic lr 0.01 (simple-tunnel-6a: 0.001, Table 7), 4 heads, feed-forward 256, dropout 0.1; actor lr 0.001
+# critic lr 0.01 (simple-tunnel-6a: 0.001, Table 7), 4 heads, dropout 0.1 (Table 2's feed-forward width 256 is
+# the Transformer's: this actor has no feed-forward layer); actor lr 0.001
 # (Tables 3-7). `default` takes Table 2's batch size 256 and seq_len 5.
 # Per entry: the batch size and seq_len of the table named in its comment.
 # Not in the paper's tables: buffer 500,000 and tau 0.01. The paper names no code base; these two are the
@@ -30,7 +31,7 @@ default: &paper
   gamma: 0.95
   epsilon: 0.1
   noise_rate: 0.1
-  policy_kwargs: "dict(n_heads=4, ff_dim=256, dropout=0.1)"
+  policy_kwargs: "dict(n_heads=4, dropout=0.1)"
 
 predator-prey:  # paper Table 3: batch 256, seq_len 3
   <<: *paper

@@ -1,4 +1,4 @@
-# MADDPG with the GRU actor: not in the paper. This project's fourth sequence actor (sb3_marl/common/gru.py), the
+# MADDPG with the GRU actor: not in the paper. This project's fourth sequence actor (sb3_marl/common/sequence/gru.py), the
 # recurrent cell of FACMAC's and EPyMARL's agents, at the paper's settings of the LSTM actor (maddpg_lstm.yml), so
 # that the two compare on the same entries: Table 2, and per entry the batch size and seq_len that Tables 3-7 give
 # MADDPG-LSTMactor. Not in the paper's tables either: buffer 500,000 and tau 0.01 (see maddpg_lstm.yml).
