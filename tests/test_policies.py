@@ -1,8 +1,9 @@
 """The agent-batched networks compute what a per-agent loop would."""
 
+import numpy as np
 import pytest
 import torch as th
-from conftest import spread, tag
+from conftest import discrete_spread, spread, tag
 from torch import nn
 
 from sb3_marl import MADDPG
@@ -160,3 +161,46 @@ def test_only_the_modules_that_read_the_mode_are_switched(policy, kwargs, n_swit
     model = MADDPG(policy, spread(), seq_len=3 if policy != "MlpPolicy" else None, policy_kwargs={"net_arch": [16], **kwargs})
     switched = model.policy._mode_modules
     assert switched[:2] == [model.policy.actor, model.policy.critic] and len(switched) == 2 + n_switched
+
+
+def test_movement_axes_make_mpe_actions_from_one_signed_value_per_axis():
+    from sb3_marl.common.distributions import MovementAxesActions
+
+    layout = make_vec_env(spread, seed=0).layout
+    head = MovementAxesActions(layout)
+    out = th.randn(layout.n_agents, 64, layout.max_act_dim, generator=th.Generator().manual_seed(0)) * 3
+    env_actions = (head(out) + 1) / 2  # [-1, 1] -> the env's [0, 1]
+    assert th.all(env_actions[..., 0] == 0) and th.all((env_actions >= 0) & (env_actions <= 1))
+    assert th.all(env_actions[..., 1] * env_actions[..., 2] == 0) and th.all(env_actions[..., 3] * env_actions[..., 4] == 0)
+    # the env moves by right - left and up - down: tanh of the differences of the last layer's outputs
+    th.testing.assert_close(env_actions[..., 2] - env_actions[..., 1], th.tanh(out[..., 2] - out[..., 1]))
+    th.testing.assert_close(env_actions[..., 4] - env_actions[..., 3], th.tanh(out[..., 4] - out[..., 3]))
+    # saturation is of the two axes: the no-op and the idle sides sit on their bounds by design
+    far = th.tensor([0.0, -5.0, 5.0, 5.0, -5.0]).expand_as(out)  # full right and full down
+    assert head.saturation(head(th.zeros_like(out))) == 0 and head.saturation(head(far)) == 1
+
+
+@pytest.mark.parametrize("policy", ["MlpPolicy", "LstmPolicy"])
+def test_models_with_movement_axes_act_so_and_save(tmp_path, policy):
+    env = make_vec_env(spread, n_copies=2, seed=0)
+    extra = {"seq_len": 3} if policy != "MlpPolicy" else {}
+    model = MADDPG(policy, env, learning_starts=50, batch_size=32, seed=0, **extra,
+                   policy_kwargs={"net_arch": [16], "movement_axes": True}).learn(150)
+    obs = env.reset()
+    actions, _ = model.predict(obs, deterministic=True)
+    moves = actions.reshape(2, 3, 5)
+    assert (moves[..., 0] == 0).all() and (moves[..., 1] * moves[..., 2] == 0).all()
+    assert 0 <= model.logger.name_to_value["train/action_saturation"] <= 1
+    model.save(tmp_path / "model")
+    loaded = MADDPG.load(tmp_path / "model")
+    assert loaded.policy.movement_axes
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+
+
+def test_movement_axes_need_mpe_movement_actions():
+    from toy_envs import ToyEnv
+
+    with pytest.raises(ValueError, match=r"MPE's continuous movement actions.*agents \['agent_0', 'agent_1'\]"):
+        MADDPG("MlpPolicy", make_vec_env(lambda: ToyEnv(n_agents=2)), policy_kwargs={"movement_axes": True})
+    with pytest.raises(ValueError, match="the actions are discrete"):
+        MADDPG("MlpPolicy", make_vec_env(discrete_spread), policy_kwargs={"movement_axes": True})

@@ -54,6 +54,61 @@ class BoxActions(nn.Module):
         """:param x: (n_agents, batch, act_dim) the last layer's output"""
         return th.tanh(x) * self.width_mask
 
+    def saturation(self, actions: th.Tensor) -> th.Tensor:
+        """
+        :param actions: (n_agents, batch, act_dim) this head's output
+        :return: the share of the real entries within 5% of the half-range of their bound (``|a| >= 0.95``)
+        """
+        saturated = (actions.abs() >= 0.95) * self.width_mask
+        return saturated.sum() / (self.width_mask.sum() * actions.shape[1])
+
+
+class MovementAxesActions(BoxActions):
+    """
+    Box actions whose first five entries are MPE's continuous movement action, ``[no-op, left, right, down, up]`` in
+    [0, 1] (the env moves by ``right - left`` and ``up - down``), made from one signed value per axis: the last layer's
+    output gives ``x = tanh(out[2] - out[1])`` and ``y = tanh(out[4] - out[3])``, and the action is ``[0, relu(-x),
+    relu(x), relu(-y), relu(y)]``. So an actor never pushes both ways on one axis, where the two forces cancel and a
+    saturated ``tanh`` passes no gradient to tell standing from moving; every movement ``tanh`` reaches is still
+    reached, and the critics read the env's five entries as before. Entries after the fifth (a communication
+    action) are ``tanh`` as in :class:`BoxActions`.
+
+    :param layout: the agents' sizes: Box actions of at least five entries, the first five bounded by [0, 1]
+    """
+
+    def __init__(self, layout: AgentLayout):
+        super().__init__(layout)
+        low, high = layout.padded_bounds()
+        wrong = [
+            agent
+            for a, agent in enumerate(layout.agents)
+            if layout.act_dims[a] < 5 or not (np.all(low[a, :5] == 0.0) and np.all(high[a, :5] == 1.0))
+        ]
+        if layout.discrete or wrong:
+            raise ValueError(
+                "movement_axes is for MPE's continuous movement actions, Box actions whose first five entries are "
+                f"bounded by [0, 1]; {'the actions are discrete' if layout.discrete else f'the agents {wrong} have others'} "
+                f"({layout.describe()})."
+            )
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """:param x: (n_agents, batch, act_dim) the last layer's output; :return: the actions, scaled to [-1, 1]"""
+        axes = th.tanh(x[..., [2, 4]] - x[..., [1, 3]])  # (n_agents, batch, 2): x and y
+        sides = th.stack([th.relu(-axes), th.relu(axes)], dim=-1).flatten(-2)  # left, right, down, up in [0, 1]
+        movement = th.cat([th.zeros_like(axes[..., :1]), sides], dim=-1) * 2.0 - 1.0  # [0, 1] -> [-1, 1]
+        return th.cat([movement, th.tanh(x[..., 5:])], dim=-1) * self.width_mask
+
+    def saturation(self, actions: th.Tensor) -> th.Tensor:
+        """
+        :param actions: (n_agents, batch, act_dim) this head's output
+        :return: the share of the axes (and of the entries after the fifth) within 5% of their bound: the no-op and
+            the idle side of each axis sit on theirs by design
+        """
+        axes = (actions[..., [2, 4]] - actions[..., [1, 3]]) / 2.0  # x and y, in [-1, 1]
+        rest_mask = self.width_mask[..., 5:]
+        saturated = (axes.abs() >= 0.95).sum() + ((actions[..., 5:].abs() >= 0.95) * rest_mask).sum()
+        return saturated / ((2 * actions.shape[0] + rest_mask.sum()) * actions.shape[1])
+
 
 class CategoricalActions(nn.Module):
     """
@@ -132,8 +187,16 @@ class CategoricalActions(nn.Module):
         return soft + (hard - soft).detach()
 
 
-def make_action_head(layout: AgentLayout) -> BoxActions | CategoricalActions:
-    """The actors' output layer for the layout's actions."""
+def make_action_head(layout: AgentLayout, movement_axes: bool = False) -> BoxActions | CategoricalActions:
+    """
+    The actors' output layer for the layout's actions.
+
+    :param layout: the agents' sizes
+    :param movement_axes: MPE's movement actions from one signed value per axis (:class:`MovementAxesActions`)
+    :return: the layer
+    """
+    if movement_axes:
+        return MovementAxesActions(layout)
     return CategoricalActions(layout) if layout.discrete else BoxActions(layout)
 
 

@@ -59,6 +59,8 @@ class MultiAgentActor(AgentActor):
     :param activation_fn: activation function
     :param groups: the agents that share one network (None: none do)
     :param agent_id: shared networks read each agent's one-hot position in its group beside its observation
+    :param movement_axes: MPE's movement actions from one signed value per axis
+        (:class:`~sb3_marl.common.distributions.MovementAxesActions`)
     """
 
     def __init__(
@@ -68,13 +70,14 @@ class MultiAgentActor(AgentActor):
         activation_fn: type[nn.Module],
         groups: AgentGroups | None = None,
         agent_id: bool = True,
+        movement_axes: bool = False,
     ):
         super().__init__()
         groups = groups or AgentGroups.separate(layout.n_agents)
         self.grouping = AgentGrouping(groups, agent_id=agent_id and groups.shared)
         in_dim = layout.max_obs_dim + self.grouping.id_dim
         self.mlp = AgentMlp(groups.n_groups, in_dim, layout.act_width, net_arch, activation_fn)
-        self.action_head = make_action_head(layout)
+        self.action_head = make_action_head(layout, movement_axes)
 
     def pre_squash(self, obs: th.Tensor) -> th.Tensor:
         """
@@ -257,6 +260,9 @@ class MultiAgentPolicy(BasePolicy):
     :param agent_groups: ``{group: [agent, ...]}``, every agent once; None: agents are grouped by name, the prefix
         before a last ``_<number>`` (``adversary_0``, ``adversary_1`` -> ``adversary``)
     :param agent_id: shared networks read each agent's one-hot position in its group appended to their input
+    :param movement_axes: for MPE's continuous movement actions (``[no-op, left, right, down, up]`` in [0, 1]), the
+        actors make them from one signed value per axis, so they never push both ways on one axis
+        (:class:`~sb3_marl.common.distributions.MovementAxesActions`); False (the paper's): ``tanh`` on each entry
     :param actor_kwargs: settings of the actor that a subclass builds (e.g. the sequence actors' ``seq_len``)
     :param critic_kwargs: settings of the critic that a subclass builds (e.g. FACMAC's mixer)
     """
@@ -284,6 +290,7 @@ class MultiAgentPolicy(BasePolicy):
         share_parameters: str = "none",
         agent_groups: dict[str, list[str]] | None = None,
         agent_id: bool = True,
+        movement_axes: bool = False,
         *,  # set by subclasses, which pass the other arguments on as `*args`
         actor_kwargs: dict[str, Any] | None = None,
         critic_kwargs: dict[str, Any] | None = None,
@@ -313,6 +320,7 @@ class MultiAgentPolicy(BasePolicy):
         self.critic_input = critic_input
         self.gumbel_temperature = gumbel_temperature
         self.share_parameters, self.agent_groups, self.agent_id = share_parameters, agent_groups, agent_id
+        self.movement_axes = movement_axes
         groups = AgentGroups.from_agents(layout.agents, agent_groups)
         separate = AgentGroups.separate(layout.n_agents)
         #: the agents that share an actor, and a critic
@@ -349,7 +357,9 @@ class MultiAgentPolicy(BasePolicy):
 
     def _make_actor(self, net_arch: list[int]) -> AgentActor:
         """The actors (sequence policies build sequence actors from ``actor_kwargs``)."""
-        return MultiAgentActor(self.layout, net_arch, self.activation_fn, self.actor_groups, self.agent_id)
+        return MultiAgentActor(
+            self.layout, net_arch, self.activation_fn, self.actor_groups, self.agent_id, self.movement_axes
+        )
 
     def _make_critic(self, net_arch: list[int]) -> AgentNetwork:
         """The critics (subclasses build others from ``critic_kwargs``, e.g. FACMAC's mixed utilities)."""
@@ -373,6 +383,7 @@ class MultiAgentPolicy(BasePolicy):
                 "share_parameters": self.share_parameters,
                 "agent_groups": self.agent_groups,
                 "agent_id": self.agent_id,
+                "movement_axes": self.movement_axes,
                 "optimizer_class": self.optimizer_class,
                 "optimizer_kwargs": self.optimizer_kwargs,
             }

@@ -9,6 +9,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_marl.common.buffers import MultiAgentReplayBuffer
+from sb3_marl.common.distributions import BoxActions
 from sb3_marl.common.off_policy_algorithm import MultiAgentOffPolicyAlgorithm
 from sb3_marl.common.policies import CRITIC_INPUTS
 from sb3_marl.common.type_aliases import MultiAgentReplayBufferSamples
@@ -267,7 +268,8 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         - ``train/q_mean`` and ``train/q_abs_max``: the critics' values of the batch (FACMAC: Q_tot), far above what
           the rewards allow when a critic diverges;
         - ``train/action_saturation`` (Box actions): the share of the current policies' action entries on the batch
-          within 5% of the half-range of their bound (``|a| >= 0.95`` scaled), near 1 when the actors saturate;
+          within 5% of the half-range of their bound (``|a| >= 0.95`` scaled), near 1 when the actors saturate
+          (with ``movement_axes``, of the two axes: :meth:`~sb3_marl.common.distributions.BoxActions.saturation`);
         - ``train/utility_std`` (FACMAC): the utilities' standard deviation across the batch, averaged over the
           agents, near 0 when they no longer tell states apart (and so give the actors no gradient);
         - with the options on, ``train/action_reg_loss`` and the mean per-agent gradient norms before clipping,
@@ -277,9 +279,9 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         if "q" in values:
             stats["q_mean"], stats["q_abs_max"] = values["q"].mean(), values["q"].abs().amax()
         if "policy_actions" in values and not self.policy.layout.discrete:
-            mask = self.policy.action_head.width_mask  # (n_agents, 1, act_dim): the real entries
-            saturated = (values["policy_actions"].abs() >= 0.95) * mask
-            stats["action_saturation"] = saturated.sum() / (mask.sum() * saturated.shape[1])
+            head = self.policy.action_head
+            assert isinstance(head, BoxActions)
+            stats["action_saturation"] = head.saturation(values["policy_actions"])
         if "utilities" in values:
             stats["utility_std"] = values["utilities"].std(dim=-1).mean()
         for name in ("action_reg_loss", "actor_grad_norm", "critic_grad_norm"):

@@ -41,6 +41,8 @@ class SequenceActor(AgentActor):
     :param activation_fn: activation of the head
     :param groups: the agents that share one network (None: none do)
     :param agent_id: shared networks read each agent's one-hot position in its group beside every observation
+    :param movement_axes: MPE's movement actions from one signed value per axis
+        (:class:`~sb3_marl.common.distributions.MovementAxesActions`)
     """
 
     def __init__(
@@ -51,6 +53,7 @@ class SequenceActor(AgentActor):
         activation_fn: type[nn.Module],
         groups: AgentGroups | None = None,
         agent_id: bool = True,
+        movement_axes: bool = False,
     ):
         super().__init__()
         groups = groups or AgentGroups.separate(layout.n_agents)
@@ -59,7 +62,7 @@ class SequenceActor(AgentActor):
         self.extractor = make_extractor(n, in_dim)
         features_dim: int = getattr(self.extractor, "features_dim")  # noqa: B009 (every extractor's, see above)
         self.head = AgentMlp(n, features_dim, layout.act_width, net_arch, activation_fn)
-        self.action_head = make_action_head(layout)
+        self.action_head = make_action_head(layout, movement_axes)
 
     def pre_squash(self, windows: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
         """
@@ -127,6 +130,7 @@ class SequencePolicy(MultiAgentPolicy):
             self.activation_fn,
             self.actor_groups,
             self.agent_id,
+            self.movement_axes,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

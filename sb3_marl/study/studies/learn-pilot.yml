@@ -5,7 +5,8 @@
 # and seeds is then held fixed for the study `learn`. Every value not listed is the paper's (Tables 4 and 5: batch
 # 128 on spread-3a, 32 on spread-6a, critic lr 1e-2).
 #
-# The candidates (ten), each a lever against what the diagnosis found:
+# The candidates (twelve; the last two added after the first ten had run 24 of their 40 runs, none of which reached
+# 0.2 on spread-3a), each a lever against what the diagnosis found:
 # - penalty: the actor-output penalty (action_reg_coef 1e-3, openai/maddpg's): the actors sit saturated (82-97% of
 #   their entries), where tanh passes 0.3-1% of the critic's gradient, often on opposite entries of MPE's five-way
 #   action (left and right at once);
@@ -19,9 +20,13 @@
 # - normalize: MultiAgentVecNormalize (each agent's observation, the state, and the rewards by the running scale of
 #   the discounted return at gamma 0.95): the critics fit targets whose scale grows with the agents (one agent's
 #   r / (1 - gamma) runs to -38 on spread-3a and -99 on spread-6a) at the paper's critic lr 1e-2;
-# - reward_scale: the reward scaling alone (norm_reward only).
+# - reward_scale: the reward scaling alone (norm_reward only);
+# - movement_axes: the actors make MPE's five-way movement action from one signed value per axis
+#   (policy_kwargs movement_axes): 38-61% of the saturated agent-steps push both ways on one axis, where the forces
+#   cancel and no gradient tells standing from moving;
+# - matd3_movement_axes: the same with MATD3, the best of the first candidates at 24 of their runs.
 name: learn-pilot
-description: "This project's pilot for the study learn: MADDPG and MATD3 on spread-3a and spread-6a under ten
+description: "This project's pilot for the study learn: MADDPG and MATD3 on spread-3a and spread-6a under twelve
   candidate settings, scored by the normalised final."
 seeds:
 - 0
@@ -53,3 +58,7 @@ cells:
 - {algo: maddpg, env: spread-6a, label: normalize, params: {normalize: "dict(norm_obs=True, norm_state=True, norm_reward=True)"}}
 - {algo: maddpg, env: spread-3a, label: reward_scale, params: {normalize: "dict(norm_obs=False, norm_state=False, norm_reward=True)"}}
 - {algo: maddpg, env: spread-6a, label: reward_scale, params: {normalize: "dict(norm_obs=False, norm_state=False, norm_reward=True)"}}
+- {algo: maddpg, env: spread-3a, label: movement_axes, params: {policy_kwargs: "dict(movement_axes=True)"}}
+- {algo: maddpg, env: spread-6a, label: movement_axes, params: {policy_kwargs: "dict(movement_axes=True)"}}
+- {algo: matd3, env: spread-3a, label: matd3_movement_axes, params: {policy_kwargs: "dict(movement_axes=True)"}}
+- {algo: matd3, env: spread-6a, label: matd3_movement_axes, params: {policy_kwargs: "dict(movement_axes=True)"}}
