@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 SelfModel = TypeVar("SelfModel", bound="MultiAgentOffPolicyAlgorithm")
 
 #: bumped when the layout of the file changes
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the env snapshot keeps the episode monitor's part apart (sb3_marl.common.vec_monitor)
 
 
 def _rng_snapshot(model: "MultiAgentOffPolicyAlgorithm") -> dict[str, Any]:
@@ -140,7 +140,10 @@ def load_checkpoint(cls: type[SelfModel], path: str, env: Any = None, device: th
     with zipfile.ZipFile(os.fspath(path)) as archive:
         snapshot = pickle.loads(archive.read("state.pkl"))
         if snapshot.get("format") != FORMAT_VERSION:
-            raise ValueError(f"{path} is not a training checkpoint of this version (format {snapshot.get('format')!r}).")
+            raise ValueError(
+                f"{path} is not a training checkpoint of this version (format {snapshot.get('format')!r}, this version "
+                f"reads {FORMAT_VERSION}): resume it with the version that wrote it."
+            )
         if snapshot["class"] != cls.__name__:
             written_by = snapshot["class"]
             raise TypeError(f"{path} is a checkpoint of {written_by}; load it with {written_by}.load_checkpoint.")

@@ -6,22 +6,20 @@ SuperSuit's ``pettingzoo_env_to_vec_env_v1`` gives, this adapter provides ``seed
 truncation (``TimeLimit.truncated`` in the infos: bootstrap through it), the global ``state()`` of each
 copy, the agents' names and their true (unpadded) observation and action sizes."""
 
-import os
-import time
 from collections.abc import Callable, Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 import cloudpickle
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
-from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
 from sb3_marl.common.agent_layout import AgentLayout
 from sb3_marl.common.env_pickling import _dumps_as_is
+from sb3_marl.common.vec_monitor import EpisodeMonitor, FiniteCheck
 
 ParallelEnvFactory = Callable[[], ParallelEnv]
 
@@ -77,7 +75,6 @@ class MultiAgentVecEnv(VecEnv):
     ):
         if agent_reduction not in AGENT_REDUCTIONS:
             raise ValueError(f"agent_reduction must be one of {AGENT_REDUCTIONS}, got {agent_reduction!r}.")
-        self.agent_reduction = agent_reduction
         if len(env_fns) == 0:
             raise ValueError("MultiAgentVecEnv needs at least one env copy, got an empty list.")
         self.envs: list[ParallelEnv] = [_check_parallel_env(fn()) for fn in env_fns]
@@ -96,27 +93,14 @@ class MultiAgentVecEnv(VecEnv):
         self._copy_seeds: list[int | None] = [None] * self.n_copies
         self._obs = np.zeros((self.n_copies, self.n_agents, lay.max_obs_dim), dtype=np.float32)
         self._states = np.zeros((self.n_copies, lay.state_dim), dtype=np.float32)
-        self._ep_returns = np.zeros((self.n_copies, self.n_agents), dtype=np.float64)
-        self._ep_lengths = np.zeros(self.n_copies, dtype=np.int64)
-        self._t_start = time.time()
         self._actions: np.ndarray | None = None
         self.check_finite = check_finite
+        self._finite_check = FiniteCheck(self.agents)
         #: steps of this VecEnv (of all copies at once), for the error messages
         self._n_steps = 0
         self.render_mode = getattr(first, "render_mode", None)
-        self._results_writer: ResultsWriter | None = None
-        #: episodes written to the monitor file
-        self._monitor_rows = 0
-        if monitor_file is not None:
-            env_id = str(getattr(first, "metadata", {}).get("name", type(first).__name__))
-            header: dict[str, float | str] = {"t_start": self._t_start, "env_id": env_id}
-            extra_keys = tuple(f"r_{agent}" for agent in self.agents)
-            append = monitor_keep_rows is not None
-            if monitor_keep_rows is not None:
-                self._monitor_rows = _truncate_monitor(monitor_file, monitor_keep_rows)
-            self._results_writer = ResultsWriter(
-                monitor_file, header=header, extra_keys=extra_keys, override_existing=not append
-            )
+        env_id = str(getattr(first, "metadata", {}).get("name", type(first).__name__))
+        self.monitor = EpisodeMonitor(self.agents, self.n_copies, agent_reduction, monitor_file, monitor_keep_rows, env_id)
 
     # --- helpers -------------------------------------------------------------------------------------
     def _write_obs(self, copy: int, obs: dict[str, np.ndarray]) -> None:
@@ -136,10 +120,9 @@ class MultiAgentVecEnv(VecEnv):
         obs, _ = self.envs[copy].reset(seed=seed, options=self._options[copy * self.n_agents] or None)
         self._write_obs(copy, obs)
         self._states[copy] = self._read_state(copy)
-        self._ep_returns[copy] = 0.0
-        self._ep_lengths[copy] = 0
+        self.monitor.reset(copy)
         if self.check_finite:
-            self._check_finite(copy, "reset")
+            self._finite_check.check_returns(copy, self._obs[copy], self._states[copy], None, None, self._n_steps)
 
     # --- VecEnv API ----------------------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -168,31 +151,12 @@ class MultiAgentVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions).reshape(self.n_copies, self.n_agents, -1)
-        if self.check_finite and not np.isfinite(self._actions).all():
-            copy, agent = (int(i) for i in np.argwhere(~np.isfinite(self._actions))[0][:2])
-            self._actions = None
-            raise ValueError(
-                f"Env copy {copy}, agent {self.agents[agent]!r}, step {self._ep_lengths[copy] + 1} of its episode "
-                f"(step {self._n_steps + 1} of this VecEnv): the action sent to the env is not finite. A policy that "
-                "outputs NaN has diverged (see the losses; a lower learning rate usually helps)."
-            )
-
-    def _check_finite(self, copy: int, when: str, rewards: np.ndarray | None = None) -> None:
-        """Raise a ``ValueError`` naming the first non-finite observation, reward or state of ``copy``."""
-        fields = {"observation": self._obs[copy], "reward": rewards}
-        for field, values in fields.items():
-            if values is not None and not np.isfinite(values).all():
-                agent = int(np.argwhere(~np.isfinite(values))[0][0])
-                self._non_finite(copy, when, f"{field} for agent {self.agents[agent]!r}", values[agent])
-        if not np.isfinite(self._states[copy]).all():
-            self._non_finite(copy, when, "global state", self._states[copy])
-
-    def _non_finite(self, copy: int, when: str, field: str, values: np.ndarray) -> NoReturn:
-        step = "at reset" if when == "reset" else f"at step {self._ep_lengths[copy]} of its episode"
-        raise ValueError(
-            f"Env copy {copy} returned a non-finite {field} {step} (step {self._n_steps + 1} of this VecEnv): "
-            f"{values}. The env is at fault; make_vec_env(..., check_finite=False) turns this check off."
-        )
+        if self.check_finite:
+            try:
+                self._finite_check.check_actions(self._actions, self.monitor.lengths, self._n_steps)
+            except ValueError:
+                self._actions = None
+                raise
 
     def step(self, actions: np.ndarray) -> MultiAgentStepReturn:
         # VecEnv.step, typed with this VecEnv's return (SB3's allows dict and tuple observations)
@@ -212,8 +176,7 @@ class MultiAgentVecEnv(VecEnv):
             for a, agent in enumerate(self.agents):
                 rewards[c, a] = rew.get(agent, 0.0)
                 infos[c * n_agents + a].update(info.get(agent, {}))
-            self._ep_returns[c] += rewards[c]
-            self._ep_lengths[c] += 1
+            self.monitor.step(c, rewards[c])
             finished = [agent for agent in self.agents if term.get(agent, False) or trunc.get(agent, False)]
             copy_done = len(finished) == n_agents or not env.agents
             if not copy_done and len(env.agents) != n_agents:
@@ -224,52 +187,43 @@ class MultiAgentVecEnv(VecEnv):
                     "so finished agents stay with zero observations and rewards."
                 )
             self._write_obs(c, obs)
-            if copy_done:
-                try:
-                    terminal_state = self._read_state(c)
-                except Exception:  # an env whose state() fails once its episode is over (see the class docstring)
-                    terminal_state = self._states[c].copy()
-                if self.check_finite:
-                    self._states[c] = terminal_state
-                    self._check_finite(c, "step", rewards[c])
-                episode: dict[str, Any] = {
-                    "r": float(getattr(self._ep_returns[c], self.agent_reduction)()),
-                    "l": int(self._ep_lengths[c]),
-                    "t": round(time.time() - self._t_start, 6),
-                    "agent_returns": {agent: float(self._ep_returns[c, a]) for a, agent in enumerate(self.agents)},
-                }
-                if self._results_writer is not None:
-                    agent_columns = {f"r_{agent}": value for agent, value in episode["agent_returns"].items()}
-                    self._results_writer.write_row({"r": episode["r"], "l": episode["l"], "t": episode["t"], **agent_columns})
-                    self._monitor_rows += 1
-                for a, agent in enumerate(self.agents):
-                    slot_info = infos[c * n_agents + a]
-                    slot_info["terminal_observation"] = self._obs[c, a].copy()
-                    slot_info["terminal_state"] = terminal_state
-                    slot_info["TimeLimit.truncated"] = bool(trunc.get(agent, False) and not term.get(agent, False))
-                    slot_info["episode"] = episode
-                dones[c] = True
-                self._reset_copy(c)
-            else:
+            if not copy_done:
                 self._states[c] = self._read_state(c)
-                if self.check_finite:
-                    self._check_finite(c, "step", rewards[c])
+                self._check_step(c, rewards[c])
+                continue
+            try:
+                terminal_state = self._read_state(c)
+            except Exception:  # an env whose state() fails once its episode is over (see the class docstring)
+                terminal_state = self._states[c].copy()
+            self._states[c] = terminal_state
+            self._check_step(c, rewards[c])
+            episode = self.monitor.end_episode(c)
+            for a, agent in enumerate(self.agents):
+                slot_info = infos[c * n_agents + a]
+                slot_info["terminal_observation"] = self._obs[c, a].copy()
+                slot_info["terminal_state"] = terminal_state
+                slot_info["TimeLimit.truncated"] = bool(trunc.get(agent, False) and not term.get(agent, False))
+                slot_info["episode"] = episode
+            dones[c] = True
+            self._reset_copy(c)
         self._actions = None
         self._n_steps += 1
         return self._obs.reshape(self.num_envs, -1).copy(), rewards.ravel(), dones.ravel(), infos
 
-    #: what :meth:`snapshot` holds besides the env copies: everything a step reads or writes
-    _SNAPSHOT_FIELDS = (
-        "_obs",
-        "_states",
-        "_ep_returns",
-        "_ep_lengths",
-        "_copy_seeds",
-        "_seeds",
-        "_options",
-        "_monitor_rows",
-        "agent_reduction",
-    )
+    def _check_step(self, copy: int, rewards: np.ndarray) -> None:
+        """The non-finite check of a copy's step: its observations, state and rewards (with ``check_finite``)."""
+        if self.check_finite:
+            self._finite_check.check_returns(
+                copy, self._obs[copy], self._states[copy], rewards, int(self.monitor.lengths[copy]), self._n_steps
+            )
+
+    @property
+    def agent_reduction(self) -> str:
+        """How the episode return reduces the agents' returns (the constructor's ``agent_reduction``)."""
+        return self.monitor.agent_reduction
+
+    #: what :meth:`snapshot` holds besides the env copies and the monitor: everything a step reads or writes
+    _SNAPSHOT_FIELDS = ("_obs", "_states", "_copy_seeds", "_seeds", "_options")
 
     def snapshot(self) -> bytes:
         """
@@ -287,7 +241,7 @@ class MultiAgentVecEnv(VecEnv):
                 "'rgb_array'."
             ) from error
         own = {name: getattr(self, name) for name in self._SNAPSHOT_FIELDS}
-        return cloudpickle.dumps({"layout": self.layout, "envs": envs, "own": own, "elapsed": time.time() - self._t_start})
+        return cloudpickle.dumps({"layout": self.layout, "envs": envs, "own": own, "monitor": self.monitor.snapshot()})
 
     def restore_snapshot(self, snapshot: bytes) -> None:
         """
@@ -308,12 +262,12 @@ class MultiAgentVecEnv(VecEnv):
         self.envs = [cloudpickle.loads(blob) for blob in saved["envs"]]
         for name, value in saved["own"].items():
             setattr(self, name, value)
-        self._t_start = time.time() - saved["elapsed"]
+        self.monitor.restore_snapshot(saved["monitor"])
 
     @property
     def monitor_rows(self) -> int:
         """Episodes written to the monitor file so far."""
-        return self._monitor_rows
+        return self.monitor.rows
 
     def get_state(self) -> np.ndarray:
         """
@@ -324,9 +278,7 @@ class MultiAgentVecEnv(VecEnv):
     def close(self) -> None:
         for env in self.envs:
             env.close()
-        if self._results_writer is not None:
-            self._results_writer.close()
-            self._results_writer = None
+        self.monitor.close()
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [env.render() for env in self.envs]
@@ -371,26 +323,6 @@ class MultiAgentVecEnv(VecEnv):
         :return: one answer per slot
         """
         return [_is_wrapped(self.envs[c], wrapper_class) for c in self._copies(indices)]
-
-
-def _truncate_monitor(monitor_file: str, rows: int) -> int:
-    """
-    Keep the comment line, the column header and the first ``rows`` episodes of a monitor file.
-
-    :param monitor_file: the file (``monitor.csv`` is appended as ``ResultsWriter`` does)
-    :param rows: how many episodes to keep
-    :return: the number kept
-    """
-    path = monitor_file if monitor_file.endswith("monitor.csv") else monitor_file + ".monitor.csv"
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"There is no monitor file {path} to continue.")
-    with open(path, newline="\n") as file:
-        lines = file.readlines()
-    if len(lines) < 2 + rows:
-        raise ValueError(f"{path} holds {len(lines) - 2} episodes, fewer than the {rows} the checkpoint has written.")
-    with open(path, "w", newline="\n") as file:
-        file.writelines(lines[: 2 + rows])
-    return rows
 
 
 def _is_wrapped(env: Any, wrapper_class: type) -> bool:
