@@ -248,3 +248,34 @@ def test_a_buffer_size_the_machine_cannot_hold_names_buffer_size():
                                           r"\(2,000,000,000,000 joint transitions of 3,744 bytes\), more than this "
                                           r"machine can allocate \([\d,.]+ GiB available\): lower buffer_size"):
         MADDPG("MlpPolicy", make_vec_env("spread-9a", seed=0), buffer_size=2_000_000_000_000)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_a_non_finite_loss_mid_call_leaves_the_model_as_after_the_update_before(fused):
+    """
+    From the second update of a four-update call on, the critic loss is NaN: the error names that update, and the
+    parameters, the targets and the optimizers' states are those of a run that made the first update only. With
+    fused Adam (the default) the steps are skipped on the device and the error comes at the call's end; with an
+    optimizer that cannot skip, before the step.
+    """
+    settings = {**TINY, "policy_kwargs": {**TINY["policy_kwargs"], "optimizer_kwargs": {"fused": fused}}}
+    models = [MADDPG("MlpPolicy", make_vec_env(spread, seed=0), seed=0, **settings).learn(50) for _ in range(2)]
+    reference, broken = models
+    reference.train(gradient_steps=1, batch_size=32)
+    critic_loss = broken._critic_loss
+    calls = iter(range(100))
+
+    def nan_from_the_second(data):
+        loss, n_terms = critic_loss(data)
+        return (loss * float("nan") if next(calls) >= 1 else loss), n_terms
+
+    broken._critic_loss = nan_from_the_second
+    with pytest.raises(FloatingPointError, match=r"The critic loss is nan at update 2 .*intact"):
+        broken.train(gradient_steps=4, batch_size=32)
+    for key, value in reference.policy.state_dict().items():
+        assert th.equal(broken.policy.state_dict()[key], value), key
+    for name in ("actor", "critic"):
+        ours, theirs = getattr(broken, name).optimizer.state_dict(), getattr(reference, name).optimizer.state_dict()
+        for index, state in theirs["state"].items():
+            assert all(th.equal(ours["state"][index][key], value) for key, value in state.items())
+        assert "found_inf" not in vars(getattr(broken, name).optimizer)

@@ -9,7 +9,7 @@ from torch import nn
 from sb3_marl.common.torch_layers import agent_parameters
 
 
-def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float) -> None:
+def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float | th.Tensor) -> None:
     """
     Polyak update ``target = (1 - tau) * target + tau * param``, as SB3's ``polyak_update`` but in one fused
     ``foreach`` call over all tensors (agent-batched networks have few, large tensors: the per-tensor loop is
@@ -17,13 +17,16 @@ def soft_update(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor],
 
     :param params: the online parameters
     :param target_params: the target parameters, in the same order
-    :param tau: the soft update coefficient (between 0 and 1)
+    :param tau: the soft update coefficient (between 0 and 1), or a 0-d tensor of it (computed on the device)
     """
     params, target_params = list(params), list(target_params)
     if len(params) != len(target_params):
         raise ValueError(f"{len(params)} parameters but {len(target_params)} target parameters.")
     with th.no_grad():
-        th._foreach_lerp_(target_params, params, tau)
+        if isinstance(tau, th.Tensor):
+            th._foreach_lerp_(target_params, params, [tau] * len(params))
+        else:
+            th._foreach_lerp_(target_params, params, tau)
 
 
 #: torch.nn's modules whose forward computes the same in training and evaluation mode: those of these files, less the

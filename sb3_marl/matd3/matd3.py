@@ -1,5 +1,6 @@
 """MATD3: the family's general algorithm. MADDPG, MADDPG-L, IDDPG and FACMAC are special cases of it."""
 
+import math
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -296,14 +297,38 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         if network in self._grad_clippers:
             self._update_values[f"{network}_grad_norm"] = self._grad_clippers[network]()
 
-    def _check_loss(self, name: str, loss: th.Tensor) -> None:
-        """Stop before a non-finite loss overwrites the parameters (and so before any later checkpoint has them)."""
-        if not th.isfinite(loss):
-            raise FloatingPointError(
-                f"The {name} loss is {loss.item()} at update {self._n_updates} (env step {self.num_timesteps}): training "
-                "stopped before this update changed any parameter, so the model and its last checkpoint are intact. "
-                "A diverging critic usually needs a lower critic_learning_rate, or rewards of a smaller scale."
-            )
+    def _non_finite_loss(self, name: str, value: float, update: int) -> FloatingPointError:
+        return FloatingPointError(
+            f"The {name} loss is {value} at update {update} (env step {self.num_timesteps}): training stopped before "
+            "this update changed any parameter, so the model and its last checkpoint are intact. A diverging critic "
+            "usually needs a lower critic_learning_rate, or rewards of a smaller scale."
+        )
+
+    def _check_loss(self, name: str, loss: th.Tensor, skip: th.Tensor | None) -> None:
+        """
+        Keep a non-finite loss from changing the parameters. With ``skip`` (the optimizers skip their step where it is
+        non-zero), on the device: the flag is raised, so this step and every later one of the ``train`` call leave
+        the parameters, the optimizers' states and the targets as they were, and ``train`` raises at its end, where
+        it reads the losses anyway; no device sync per step. Without (an optimizer that cannot skip a step), the
+        error is raised here.
+        """
+        if skip is not None:
+            th.maximum(skip, (~th.isfinite(loss)).to(skip.dtype), out=skip)
+        elif not th.isfinite(loss):
+            raise self._non_finite_loss(name, loss.item(), self._n_updates)
+
+    def _step_skip_flag(self) -> th.Tensor | None:
+        """
+        The flag by which both optimizers skip their steps on the device (``found_inf``, as AMP's GradScaler sets
+        it; PyTorch's fused optimizers, e.g. the default fused Adam, read it), or None where either cannot.
+        """
+        optimizers = (self.actor.optimizer, self.critic.optimizer)
+        if not all(getattr(optimizer, "_step_supports_amp_scaling", False) for optimizer in optimizers):
+            return None
+        skip = th.zeros((), device=self.device)
+        for optimizer in optimizers:
+            optimizer.found_inf = skip  # type: ignore[attr-defined]
+        return skip
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
@@ -312,39 +337,58 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
         actor_params, actor_target_params = list(self.actor.parameters()), list(self.actor_target.parameters())
         critic_params, critic_target_params = list(self.critic.parameters()), list(self.critic_target.parameters())
         actor_losses, critic_losses = [], []
-        for _ in range(gradient_steps):
-            self._n_updates += 1
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+        #: (network, update) of each loss, in the order they were computed
+        computed: list[tuple[str, int]] = []
+        skip = self._step_skip_flag()
+        try:
+            for _ in range(gradient_steps):
+                self._n_updates += 1
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
 
-            # The critics' context; the actors' forward passes inside set their own (`_target_actions`)
-            with self._autocast("critic"):
-                critic_loss, n_critic_terms = self._critic_loss(data)
-            self._check_loss("critic", critic_loss)
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self._clip_gradients("critic")
-            self.critic.optimizer.step()
-            critic_losses.append(critic_loss.detach() / n_critic_terms)
+                # The critics' context; the actors' forward passes inside set their own (`_target_actions`)
+                with self._autocast("critic"):
+                    critic_loss, n_critic_terms = self._critic_loss(data)
+                self._check_loss("critic", critic_loss, skip)
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()
+                self._clip_gradients("critic")
+                self.critic.optimizer.step()
+                critic_losses.append(critic_loss.detach() / n_critic_terms)
+                computed.append(("critic", self._n_updates))
 
-            if self._n_updates % self.policy_delay == 0:
-                with self._autocast("critic"):  # and the actors' inside, in `_policy_actions`
-                    actor_loss, n_actor_terms = self._actor_loss(data)
-                self._check_loss("actor", actor_loss)
-                self.actor.optimizer.zero_grad()
-                # Gradients for the actors only: the critics' weight gradients are not needed here.
-                actor_loss.backward(inputs=actor_params)
-                self._clip_gradients("actor")
-                self.actor.optimizer.step()
-                actor_losses.append(actor_loss.detach() / n_actor_terms)
-                soft_update(critic_params, critic_target_params, self.tau)
-                soft_update(actor_params, actor_target_params, self.tau)
-                for stats, target_stats in self._running_stats:
-                    polyak_update(stats, target_stats, 1.0)
+                if self._n_updates % self.policy_delay == 0:
+                    with self._autocast("critic"):  # and the actors' inside, in `_policy_actions`
+                        actor_loss, n_actor_terms = self._actor_loss(data)
+                    self._check_loss("actor", actor_loss, skip)
+                    self.actor.optimizer.zero_grad()
+                    # Gradients for the actors only: the critics' weight gradients are not needed here.
+                    actor_loss.backward(inputs=actor_params)
+                    self._clip_gradients("actor")
+                    self.actor.optimizer.step()
+                    actor_losses.append(actor_loss.detach() / n_actor_terms)
+                    computed.append(("actor", self._n_updates))
+                    tau = self.tau if skip is None else (1.0 - skip) * self.tau  # skipped steps: the targets stay
+                    soft_update(critic_params, critic_target_params, tau)
+                    soft_update(actor_params, actor_target_params, tau)
+                    for stats, target_stats in self._running_stats:
+                        polyak_update(stats, target_stats, 1.0)
+        finally:
+            for optimizer in (self.actor.optimizer, self.critic.optimizer):
+                optimizer.__dict__.pop("found_inf", None)
 
+        # One read of the losses: their means to log, and whether one of them was not finite
+        means = th.stack([th.stack(losses).mean() for losses in (critic_losses, actor_losses) if losses]).tolist()
+        if not all(math.isfinite(mean) for mean in means):  # the first non-finite loss, and its update
+            values = {name: iter(th.stack(losses).tolist() if losses else []) for name, losses in
+                      (("critic", critic_losses), ("actor", actor_losses))}
+            for name, update in computed:
+                value = next(values[name])
+                if not math.isfinite(value):
+                    raise self._non_finite_loss(name, value, update)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
+        self.logger.record("train/critic_loss", means[0])
         if actor_losses:
-            self.logger.record("train/actor_loss", th.stack(actor_losses).mean().item())
+            self.logger.record("train/actor_loss", means[1])
         self._record_diagnostics()
 
     def learn(
