@@ -159,3 +159,9 @@ def test_the_zoo_normalizes_with_the_algorithm_gamma(tmp_path):
     assert saved.gamma == 0.9 and saved.obs_rms.count > 120
     loaded = MADDPG.load(run / "spread-3a.zip")
     np.testing.assert_array_equal(loaded.get_vec_normalize_env().obs_rms.mean, saved.obs_rms.mean)
+    # rl_zoo3's --trained-agent continues from the saved statistics, not from new ones
+    train(["--algo", "maddpg", "--env", "spread-3a", "-f", str(tmp_path), "-conf", str(conf), "--eval-freq", "60",
+           "--eval-episodes", "1", "--seed", "1", "-n", "60", "--trained-agent", str(run / "spread-3a.zip")])
+    env = make_vec_env("spread-3a")
+    continued = MultiAgentVecNormalize.load(str(tmp_path / "maddpg" / "spread-3a_2" / "spread-3a" / "vecnormalize.pkl"), env)
+    assert continued.obs_rms.count > saved.obs_rms.count + 50

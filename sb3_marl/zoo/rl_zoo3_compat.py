@@ -7,8 +7,10 @@ the installed rl_zoo3 (:data:`USED_NAMES`), so a release that renames one fails 
 """
 
 import contextlib
+import json
 import os
 import socket
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, ClassVar, NoReturn, cast
@@ -179,6 +181,10 @@ class MultiAgentExperimentManager(ExperimentManager):
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
         if self._checkpoint is None:
+            # A normalised agent continues from its saved statistics, as rl_zoo3's VecNormalize.load beside the agent
+            # does: its zip holds them, and `load` wraps a raw env in them (a normalised env would keep its own, new)
+            if isinstance(env, MultiAgentVecNormalize) and _holds_statistics(self.trained_agent):
+                env = env.venv
             return super()._load_pretrained_agent(hyperparams, env)
         # rl_zoo3's own table, which `patched` sets to ours
         algo = cast(type[MultiAgentOffPolicyAlgorithm], rl_zoo3.exp_manager.ALGOS[self.algo])
@@ -393,3 +399,9 @@ def check_dict_arguments(argv: list[str]) -> None:
                 f"({type(error).__name__}: {error}). Give key:value with a Python value; strings need inner quotes, "
                 "e.g. -params policy:\"'LstmPolicy'\" seq_len:5."
             ) from error
+
+
+def _holds_statistics(model_path: str) -> bool:
+    """Whether a saved model holds the normalisation statistics it was trained with (SB3 keeps them out; we do not)."""
+    with zipfile.ZipFile(model_path) as archive:
+        return json.loads(archive.read("data")).get("_vec_normalize_env") is not None
