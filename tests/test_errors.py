@@ -250,17 +250,18 @@ def test_a_buffer_size_the_machine_cannot_hold_names_buffer_size():
         MADDPG("MlpPolicy", make_vec_env("spread-9a", seed=0), buffer_size=2_000_000_000_000)
 
 
-@pytest.mark.parametrize("fused", [True, False])
-def test_a_non_finite_loss_mid_call_leaves_the_model_as_after_the_update_before(fused):
+@pytest.mark.parametrize("fused, syncs", [(True, True), (False, True), (True, False)])
+def test_a_non_finite_loss_mid_call_leaves_the_model_as_after_the_update_before(fused, syncs):
     """
     From the second update of a four-update call on, the critic loss is NaN: the error names that update, and the
     parameters, the targets and the optimizers' states are those of a run that made the first update only. With
-    fused Adam (the default) the steps are skipped on the device and the error comes at the call's end; with an
-    optimizer that cannot skip, before the step.
+    fused Adam where reading a loss syncs (an accelerator; pretended here) the steps are skipped on the device and
+    the error comes at the call's end; with an optimizer that cannot skip, or on the CPU, before the step.
     """
     settings = {**TINY, "policy_kwargs": {**TINY["policy_kwargs"], "optimizer_kwargs": {"fused": fused}}}
     models = [MADDPG("MlpPolicy", make_vec_env(spread, seed=0), seed=0, **settings).learn(50) for _ in range(2)]
     reference, broken = models
+    broken._reading_a_loss_syncs = lambda: syncs
     reference.train(gradient_steps=1, batch_size=32)
     critic_loss = broken._critic_loss
     calls = iter(range(100))

@@ -307,22 +307,33 @@ class MATD3(MultiAgentOffPolicyAlgorithm):
     def _check_loss(self, name: str, loss: th.Tensor, skip: th.Tensor | None) -> None:
         """
         Keep a non-finite loss from changing the parameters. With ``skip`` (the optimizers skip their step where it is
-        non-zero), on the device: the flag is raised, so this step and every later one of the ``train`` call leave
-        the parameters, the optimizers' states and the targets as they were, and ``train`` raises at its end, where
-        it reads the losses anyway; no device sync per step. Without (an optimizer that cannot skip a step), the
-        error is raised here.
+        non-zero; on an accelerator, with fused optimizers), on the device: the flag is raised, so this step and
+        every later one of the ``train`` call leave the parameters, the optimizers' states and the targets as they
+        were, and ``train`` raises at its end, where it reads the losses anyway; no device sync per step. Without
+        (on the CPU, or an optimizer that cannot skip a step), the error is raised here.
         """
         if skip is not None:
             th.maximum(skip, (~th.isfinite(loss)).to(skip.dtype), out=skip)
         elif not th.isfinite(loss):
             raise self._non_finite_loss(name, loss.item(), self._n_updates)
 
+    def _reading_a_loss_syncs(self) -> bool:
+        """
+        Whether reading a loss waits for the device (an accelerator's): where it does not (the CPU), the loss is
+        checked at each step, which costs less there than skipping on the device (the update at N=3 took 7% longer
+        with the skip, docs/benchmarks.md).
+        """
+        return self.device.type != "cpu"
+
     def _step_skip_flag(self) -> th.Tensor | None:
         """
         The flag by which both optimizers skip their steps on the device (``found_inf``, as AMP's GradScaler sets
-        it; PyTorch's fused optimizers, e.g. the default fused Adam, read it), or None where either cannot.
+        it; PyTorch's fused optimizers, e.g. the default fused Adam, read it), or None where either cannot, or where
+        a loss is read without a device sync.
         """
         optimizers = (self.actor.optimizer, self.critic.optimizer)
+        if not self._reading_a_loss_syncs():
+            return None
         if not all(getattr(optimizer, "_step_supports_amp_scaling", False) for optimizer in optimizers):
             return None
         skip = th.zeros((), device=self.device)
