@@ -268,6 +268,26 @@ def test_status_counts_each_runs_progress_and_a_running_runs_own_rate(tmp_path, 
     assert "running  maddpg/spread-3a/seed_0  (200 of 300 env steps)" in printed
     assert "missing  maddpg/spread-3a/seed_1  (100 of 300 env steps)" in printed
 
+def test_status_gives_a_cell_not_measured_yet_the_rate_of_its_env_and_set(tmp_path):
+    """A new cell runs at about the rate of the finished cells with its env and ``conf``, not at the median of all."""
+    cells = [{"algo": "maddpg", "env": "spread-3a"},
+             {"algo": "maddpg", "env": "spread-3a", "label": "fast", "conf": "reference"},
+             {"algo": "iddpg", "env": "spread-3a", "label": "new_fast", "conf": "reference"}]
+    study_file = tmp_path / "three.yml"
+    study_file.write_text(yaml.safe_dump({**TINY_STUDY, "seeds": [0], "cells": cells, "claims": []}))
+    study = load_study(str(study_file))
+    slow, fast, _ = tasks(study, tmp_path)
+    for task, seconds in ((slow, 300.0), (fast, 3.0)):
+        task.log_folder.mkdir(parents=True)
+        task.marker("done").write_text(json.dumps({"steps": 300, "seconds": seconds}))
+        task.run_folder.mkdir(parents=True)
+        np.savez(task.run_folder / "evaluations.npz", timesteps=np.array([300]), results=np.zeros((1, 2)))
+    result = status(study, tmp_path, workers=1)
+    assert result["runs"]["new_fast/spread-3a/seed_0"] == "missing"
+    assert result["steps_per_s"] == {"maddpg/spread-3a": pytest.approx(1.0), "fast/spread-3a": pytest.approx(100.0)}
+    assert result["remaining_hours"] * 3600 == pytest.approx(300 / 100.0)  # not 300 / 50.5, the median of both
+
+
 def _slurm_is_up() -> bool:
     import shutil
     import subprocess

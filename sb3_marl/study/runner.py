@@ -295,7 +295,7 @@ def status(study: Study, folder: Path, workers: int | None = None, max_retries: 
     A run's progress is the env steps it has: its budget when done; the latest of its checkpoint and its last
     evaluation while it trains; its checkpoint otherwise, where a resume starts. A cell's rate is the median of its
     finished runs' (of its running ones' while none has finished: their steps since they started), and a running
-    run's time left is at its own rate.
+    run's time left is at its own rate; a cell without a rate is given that of the cells with its env and ``conf``.
 
     :return: ``{"runs": {run: state}, "progress": {run: env steps}, "counts": {state: n},
         "steps_per_s": {cell: median}, "remaining_hours": h}``
@@ -328,11 +328,20 @@ def status(study: Study, folder: Path, workers: int | None = None, max_retries: 
         if measured:
             median_rates[key] = _median(measured)
     overall = _median(list(median_rates.values())) if median_rates else None
+    # a cell not measured yet runs at about the rate of the measured ones with its env and hyperparameter set (the
+    # network sizes and update schedule that set the cost), or else at the median of all
+    cells = {cell.key: cell for cell in study.cells}
+    like: dict[tuple[str, str | None], float] = {}
+    for (env, conf) in {(cell.env, cell.conf) for cell in study.cells}:
+        measured = [rate for key, rate in median_rates.items() if (cells[key].env, cells[key].conf) == (env, conf)]
+        if measured:
+            like[env, conf] = _median(measured)
     left = 0.0
     for task in tasks(study, folder):
         run = task.key
         if runs[run] in (MISSING, RUNNING):
-            rate = live_rates.get(run, median_rates.get(task.cell.key, overall))
+            cell = task.cell
+            rate = live_rates.get(run, median_rates.get(cell.key, like.get((cell.env, cell.conf), overall)))
             left += (study.n_timesteps - progress[run]) / rate if rate else float("nan")
     counts = {state: sum(1 for s in runs.values() if s == state) for state in RUN_STATES}
     return {
