@@ -331,11 +331,10 @@ def status(study: Study, folder: Path, workers: int | None = None, max_retries: 
     # a cell not measured yet runs at about the rate of the measured ones with its env and hyperparameter set (the
     # network sizes and update schedule that set the cost), or else at the median of all
     cells = {cell.key: cell for cell in study.cells}
-    like: dict[tuple[str, str | None], float] = {}
-    for (env, conf) in {(cell.env, cell.conf) for cell in study.cells}:
-        measured = [rate for key, rate in median_rates.items() if (cells[key].env, cells[key].conf) == (env, conf)]
-        if measured:
-            like[env, conf] = _median(measured)
+    groups: dict[tuple[str, str | None], list[float]] = {}
+    for key, rate in median_rates.items():
+        groups.setdefault((cells[key].env, cells[key].conf), []).append(rate)
+    like = {group: _median(rates) for group, rates in groups.items()}
     left = 0.0
     for task in tasks(study, folder):
         run = task.key
