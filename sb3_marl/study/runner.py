@@ -332,8 +332,8 @@ def status(study: Study, folder: Path, workers: int | None = None, max_retries: 
     # network sizes and update schedule that set the cost), or else at the median of all
     cells = {cell.key: cell for cell in study.cells}
     groups: dict[tuple[str, str | None], list[float]] = {}
-    for key, rate in median_rates.items():
-        groups.setdefault((cells[key].env, cells[key].conf), []).append(rate)
+    for key, cell_rate in median_rates.items():
+        groups.setdefault((cells[key].env, cells[key].conf), []).append(cell_rate)
     like = {group: _median(rates) for group, rates in groups.items()}
     left = 0.0
     for task in tasks(study, folder):
