@@ -338,3 +338,27 @@ def test_train_help_lists_our_flags_then_rl_zoo3s(capsys):
         assert flag in out, flag
     assert out.index("--checkpoint-keep K") < out.index("--eval-freq")  # rl_zoo3's own flags follow
     assert "maddpg_gru" in out
+
+
+def test_the_learn_set_is_the_learn_study_setting(tmp_path: Path):
+    """``-conf learn`` trains what the study ``learn`` trained: the paper's entry at the study's budget and params."""
+    from sb3_marl.study import load_study
+
+    study = load_study("learn")
+    paper = yaml.safe_load((HYPERPARAMS_DIR / "matd3.yml").read_text())
+    shipped = yaml.safe_load((HYPERPARAMS_DIR / "learn" / "matd3.yml").read_text())
+    trained = [cell for cell in study.cells if cell.label == "matd3"]
+    assert sorted(cell.env for cell in trained) == sorted(env for env in shipped if env != "default")
+    for cell in trained:
+        expected = {**paper[cell.env], "n_timesteps": study.n_timesteps, "learning_starts": study.learning_starts,
+                    **cell.params}
+        assert shipped[cell.env] == expected, cell.env
+    args = argparse.Namespace(algo="matd3", env="spread-6a")
+    with zoo_patched():
+        manager = MultiAgentExperimentManager(args, "matd3", "spread-6a", str(tmp_path), eval_freq=-1,
+                                              n_timesteps=-1, config="learn")
+        model, _ = manager.setup_experiment()
+    assert manager.n_timesteps == 300_000
+    assert (model.learning_starts, model.batch_size, model.gamma) == (15_000, 32, 0.95)
+    assert model.critic_learning_rate(1.0) == 1e-2
+    model.env.close()
