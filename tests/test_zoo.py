@@ -20,6 +20,7 @@ from stable_baselines3.common.monitor import load_results
 
 from sb3_marl import FACMAC
 from sb3_marl.common.env_util import make_vec_env
+from sb3_marl.study import load_study
 from sb3_marl.zoo import ALGOS, HYPERPARAMS_DIR, SEQUENCE_ALGOS, register_env
 from sb3_marl.zoo.enjoy import enjoy
 from sb3_marl.zoo.hyperparams_opt import NET_ARCHS
@@ -342,8 +343,6 @@ def test_train_help_lists_our_flags_then_rl_zoo3s(capsys):
 
 def test_the_learn_set_is_the_learn_study_setting(tmp_path: Path):
     """``-conf learn`` trains what the study ``learn`` trained: the paper's entry at the study's budget and params."""
-    from sb3_marl.study import load_study
-
     study = load_study("learn")
     paper = yaml.safe_load((HYPERPARAMS_DIR / "matd3.yml").read_text())
     shipped = yaml.safe_load((HYPERPARAMS_DIR / "learn" / "matd3.yml").read_text())
