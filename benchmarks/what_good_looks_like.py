@@ -22,20 +22,25 @@ from pathlib import Path
 import numpy as np
 
 from sb3_marl.study.references import compute_references, normalised
-from sb3_marl.study.report import finished_curves
-from sb3_marl.study.runner import folder_study
+from sb3_marl.study.runner import DONE, MAX_RETRIES, folder_study, task_state, tasks
+from sb3_marl.study.stats import load_curve
 
 
-def untrained(folder: Path, env: str) -> float | None:
-    """The mean evaluation return of every finished run on ``env`` up to its ``learning_starts``."""
+def untrained(folder: Path, env: str, seen: set[Path]) -> list[np.ndarray]:
+    """The evaluation returns up to ``learning_starts`` of every finished run on ``env`` that is not in ``seen``.
+
+    ``seen`` collects the run folders already counted, so that a cell read in place from another study's folder
+    (e.g. learn's MADDPG cells, which are Fig. 8's runs) counts once.
+    """
     study = folder_study(folder)
-    values = [
-        curve.returns[curve.steps <= study.learning_starts]
-        for (_, cell_env), runs in finished_curves(study, folder).items() if cell_env == env
-        for curve in runs.values()
-    ]
-    values = [v for v in values if len(v)]
-    return float(np.mean(np.concatenate(values))) if values else None
+    values = []
+    for task in tasks(study, folder):
+        run = task.run_folder.resolve()
+        if task.cell.env == env and run not in seen and task_state(task, MAX_RETRIES) == DONE:
+            seen.add(run)
+            curve = load_curve(task.run_folder)
+            values.append(curve.returns[curve.steps <= study.learning_starts])
+    return values
 
 
 def main() -> None:
@@ -45,6 +50,7 @@ def main() -> None:
     parser.add_argument("--extra-kwargs", default="{}", help="the env_kwargs of the --extra envs (JSON)")
     args = parser.parse_args()
     rows: dict[str, dict] = {}
+    seen: set[Path] = set()
     for folder in args.folders:
         verdicts = json.loads((folder / "verdicts.json").read_text())
         references = json.loads((folder / "references.json").read_text())
@@ -58,9 +64,7 @@ def main() -> None:
                 if row["best"] is None or final > row["best"][0]:
                     row["best"] = (final, f"{score['label']} ({folder.name})")
         for env in {score["env"] for score in verdicts["scores"]}:
-            value = untrained(folder, env)
-            if value is not None:
-                rows[env]["untrained"].append(value)
+            rows[env]["untrained"] += untrained(folder, env, seen)
     for item in args.extra:
         env, learned = item.split("=")
         kwargs = json.loads(args.extra_kwargs)
@@ -69,7 +73,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     for env, row in rows.items():
         refs = row["refs"]
-        untrained_value = f"{np.mean(row['untrained']):.1f}" if row["untrained"] else "n/a"
+        untrained_value = f"{np.mean(np.concatenate(row['untrained'])):.1f}" if row["untrained"] else "n/a"
         best, where = row["best"] if row["best"] else (float("nan"), "none")
         value = normalised(best, refs)
         print(f"| {env} | {refs['zero']['mean']:.1f} | {refs['random']['mean']:.1f} | {untrained_value} | "
