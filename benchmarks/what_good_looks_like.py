@@ -2,15 +2,17 @@
 
 Reads the committed studies' folders (their ``verdicts.json``, written by ``python -m sb3_marl.study report``, and
 their runs' evaluations) and prints one markdown row per env: the zero action, random actions, the untrained policy
-(the mean of every run's evaluations up to ``learning_starts``, where the actors have not been updated yet), the
+(the mean of every run's evaluations up to ``learning_starts``, where the actors have not been updated yet; a run
+read in place by several of the studies counts once), the
 scripted controller, the best final IQM of any cell (with the cell and the study) and that score normalised,
 ``(R - R_zero) / (R_scripted - R_zero)``. ``--extra`` adds rows measured elsewhere (e.g. mpe2's spread of
 ``benchmarks/learning.py``), as ``ENV=LEARNED`` with the references computed here.
 
 Usage::
 
-    python benchmarks/what_good_looks_like.py results/fig4-300000 results/fig8-300000 ... \\
-        --extra "simple_spread_v4=-46.4" --extra-kwargs '{"N": 3, "max_cycles": 25}'
+    python benchmarks/what_good_looks_like.py results/fig4-300000 results/fig8-300000 ... results/learn-300000
+    python benchmarks/what_good_looks_like.py results/fig4-300000 --extra "simple_spread_v4=-46.4" \\
+        --extra-kwargs '{"N": 3, "max_cycles": 25}'
 """
 
 from __future__ import annotations
