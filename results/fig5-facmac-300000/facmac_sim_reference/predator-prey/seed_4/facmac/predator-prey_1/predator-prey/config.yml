@@ -1,0 +1,37 @@
+!!python/object/apply:collections.OrderedDict
+- - - action_reg_coef
+    - 0.001
+  - - batch_size
+    - 800
+  - - buffer_size
+    - 125000
+  - - critic_learning_rate
+    - 0.01
+  - - env_kwargs
+    - max_cycles: 100
+  - - epsilon
+    - 0.0
+  - - gamma
+    - 0.85
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.01
+  - - learning_starts
+    - 15000
+  - - max_grad_norm
+    - 0.5
+  - - n_timesteps
+    - 2000000.0
+  - - noise_rate
+    - 0.1
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(mixer='monotonic', mixing_embed_dim=64, hypernet_dim=64, optimizer_kwargs=dict(eps=0.01))
+  - - tau
+    - 0.001
+  - - train_freq
+    - 25
+  - - utilities
+    - simulated
