@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from sb3_marl.study.references import compute_references, normalised
-from sb3_marl.study.runner import DONE, MAX_RETRIES, folder_study, task_state, tasks
+from sb3_marl.study.report import finished_tasks
+from sb3_marl.study.runner import folder_study
 from sb3_marl.study.stats import load_curve
 
 
@@ -36,9 +37,9 @@ def untrained(folder: Path, env: str, seen: set[Path]) -> list[np.ndarray]:
     """
     study = folder_study(folder)
     values = []
-    for task in tasks(study, folder):
+    for task in finished_tasks(study, folder):
         run = task.run_folder.resolve()
-        if task.cell.env == env and run not in seen and task_state(task, MAX_RETRIES) == DONE:
+        if task.cell.env == env and run not in seen:
             seen.add(run)
             curve = load_curve(task.run_folder)
             values.append(curve.returns[curve.steps <= study.learning_starts])

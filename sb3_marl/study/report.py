@@ -28,7 +28,7 @@ from rliable import library as rly
 from rliable import metrics
 
 from sb3_marl.study.references import KINDS, normalised, study_references
-from sb3_marl.study.runner import DONE, MAX_RETRIES, task_state, tasks
+from sb3_marl.study.runner import DONE, MAX_RETRIES, Task, task_state, tasks
 from sb3_marl.study.spec import Claim, Study
 from sb3_marl.study.stats import (
     Curve,
@@ -43,12 +43,16 @@ from sb3_marl.study.stats import (
 SCORES = ("final", "curve")
 
 
+def finished_tasks(study: Study, folder: Path) -> list[Task]:
+    """The study's finished runs (``DONE``), in the order of :func:`~sb3_marl.study.runner.tasks`."""
+    return [task for task in tasks(study, folder) if task_state(task, MAX_RETRIES) == DONE]
+
+
 def finished_curves(study: Study, folder: Path) -> dict[tuple[str, str], dict[int, Curve]]:
     """(label, env) -> seed -> curve, for every finished run."""
     curves: dict[tuple[str, str], dict[int, Curve]] = {}
-    for task in tasks(study, folder):
-        if task_state(task, MAX_RETRIES) == DONE:
-            curves.setdefault((task.cell.label, task.cell.env), {})[task.seed] = load_curve(task.run_folder)
+    for task in finished_tasks(study, folder):
+        curves.setdefault((task.cell.label, task.cell.env), {})[task.seed] = load_curve(task.run_folder)
     return curves
 
 
