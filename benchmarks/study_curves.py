@@ -13,6 +13,9 @@ Per env and cell (IQM over the seeds at each evaluation, as in the report's figu
 - ``best eval after start``: the best single evaluation once updates have begun;
 - ``last half``: the mean of the IQM curve over the second half of the budget, and its slope per 100k steps.
 
+With ``--at STEP ...``: the IQM curve and each seed's evaluation at those env steps (the last evaluation at or before
+each), to place a cell against a published curve read at those steps (``docs/guide/mamujoco.md``'s anchors).
+
 With ``--compare X Y``, per env: at how many evaluations after ``learning_starts`` X's IQM is above Y's (overall and
 in the last half), and in how many of the seed pairs X's final score is above Y's.
 
@@ -34,6 +37,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="the seeds run (default: the study's)")
     parser.add_argument("--cells", nargs="+", default=None, help="only these cells, as LABEL or LABEL/ENV")
     parser.add_argument("--compare", nargs=2, metavar=("X", "Y"), default=None, help="two cell labels")
+    parser.add_argument("--at", type=int, nargs="+", default=[], help="env steps at which to read the curves")
     args = parser.parse_args()
     study = folder_study(args.folder, args.seeds, args.cells)
     curves = finished_curves(study, args.folder)
@@ -59,6 +63,11 @@ def main() -> None:
             print(f"  IQM max {iqm[label][high]:.0f} at {steps[high]}; half its rise by {half}; last {iqm[label][-1]:.0f}")
             print(f"  best eval after start {returns[:, started].max():.0f}")
             print(f"  last half: mean IQM {iqm[label][late].mean():.0f}, slope {slope:+.0f} per 100k steps")
+            for step in args.at:
+                if step < steps[0]:
+                    continue
+                i = int(np.searchsorted(steps, step, side="right")) - 1
+                print(f"  at {step} (eval at {steps[i]}): IQM {iqm[label][i]:.0f}, per seed {np.round(returns[:, i])}")
         if args.compare and all(label in iqm for label in args.compare):
             x, y = args.compare
             above = iqm[x] > iqm[y]
