@@ -228,7 +228,8 @@ def test_gru_is_torchs_gru_per_agent():
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:precision=.*run emulated")
 def test_memory_task_needs_the_lstm():
-    """Measured (seed 0, 3000 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.54 (the bound for no memory: -6)."""
+    """Measured (1500 steps, 50 episodes): LstmPolicy -0.00, MlpPolicy -5.61 at seed 0, -6.16 at seed 1 (the bound for
+    no memory: -6); 3000 steps gave the same -0.00 and -5.54 at twice the cost."""
 
     def train(policy, **kwargs):
         model = MADDPG(
@@ -241,7 +242,7 @@ def test_memory_task_needs_the_lstm():
             seed=0,
             policy_kwargs={"net_arch": [32, 32]},
             **kwargs,
-        ).learn(3000)
+        ).learn(1500)
         eval_env = make_vec_env(CueEnv)
         eval_env.seed(99)
         return evaluate_policy(model, eval_env, n_eval_episodes=50)[0]
