@@ -11,7 +11,9 @@
 # MATD3 at HARL's [256, 256] make about 155 and 140 env steps/s while learning (1M steps: 1.8 and 2.0 hours);
 # FACMAC at its own [400, 400] with one update per env step about 45 (6.2 hours), at [256, 256] about 70 (4 hours).
 # FACMAC runs at [256, 256] here (label facmac_256), everything else of its set kept: 3 seeds of the three cells
-# at 1M steps are about 23 core-hours, against about 30 with its own networks.
+# at 1M steps would be about 23 core-hours, against about 30 with its own networks. To stay near the study's 20
+# core-hours, facmac_256 runs half the budget (`--cells facmac_256 -n 500000`, results/mamujoco-500000/) and is
+# compared with the other two at the steps it reaches (0.1M and 0.5M); MADDPG and MATD3 run the full 1M steps.
 name: mamujoco
 description: "This project's study: MADDPG, MATD3 and FACMAC on Multi-Agent MuJoCo HalfCheetah 2x3 at the MuJoCo
   sets, against HARL's published curves."
