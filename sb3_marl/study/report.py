@@ -152,7 +152,8 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], 
     ]
     if references:
         lines += [
-            "References (team return over seeded episodes; the scripted controller of `sb3_marl.envs.scripted_policy`):",
+            "References (the env's episode return over seeded episodes, as the cells' evaluations: the team return, or the "
+            "mean over agents for `mamujoco:` tasks; the scripted controller of `sb3_marl.envs.scripted_policy`):",
             "",
             "| env | episodes | zero action | random actions | scripted controller |",
             "|---|---|---|---|---|",
