@@ -12,6 +12,9 @@ from conftest import TINY
 
 from sb3_marl import FACMAC, IDDPG, MADDPG, MADDPG_L, MATD3, evaluate_policy
 from sb3_marl.envs import list_envs, make_vec_env
+from sb3_marl.study.report import finished_curves
+from sb3_marl.study.runner import run_task, tasks
+from sb3_marl.study.spec import parse_study
 from sb3_marl.zoo import HYPERPARAMS_DIR
 from sb3_marl.zoo.rl_zoo3_compat import MultiAgentExperimentManager
 from sb3_marl.zoo.train import zoo_patched
@@ -91,3 +94,19 @@ def test_every_mujoco_entry_constructs_its_model(algo: str, env: str, tmp_path: 
     assert model.replay_buffer.n_steps == entry.get("n_steps", 1)
     assert model.env.agent_reduction == "mean"
     model.env.close()
+
+
+def test_a_study_run_on_a_task_named_with_its_module_finishes(tmp_path: Path):
+    """The zoo names a ``mamujoco:`` run's folder and model without the prefix; the study finds them there."""
+    study = parse_study({
+        "name": "tiny-mujoco", "description": "One cell, one seed, a few hundred steps.", "seeds": [0],
+        "budget": {"n_timesteps": 300, "learning_starts": 100}, "evaluation": {"freq": 150, "episodes": 1},
+        "cells": [{"algo": "maddpg", "env": "mamujoco:HalfCheetah-2x3", "conf": "mujoco",
+                   "params": {"batch_size": 32, "policy_kwargs": {"net_arch": [16, 16]}, "env_kwargs": SHORT}}],
+        "claims": [],
+    })
+    (task,) = tasks(study, tmp_path)
+    assert task.run_folder.name == "HalfCheetah-2x3_1"
+    assert run_task(study, task, max_retries=0) == "done"
+    (curve,) = finished_curves(study, tmp_path)[("maddpg", "mamujoco:HalfCheetah-2x3")].values()
+    assert list(curve.steps) == [150, 300]

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rl_zoo3.utils import EnvironmentName
 
 from sb3_marl.study.spec import Cell, Study, load_study
 
@@ -67,9 +68,15 @@ class Task:
         return folder / self.cell.label / self.cell.env / f"seed_{self.seed}"
 
     @property
+    def env_name(self) -> str:
+        """The zoo's name of the env in paths: without a ``module:`` prefix (``mamujoco:HalfCheetah-2x3`` is
+        ``HalfCheetah-2x3``)."""
+        return str(EnvironmentName(self.cell.env))
+
+    @property
     def run_folder(self) -> Path:
         """Where the zoo writes the run."""
-        return self.log_folder / self.cell.algo / f"{self.cell.env}_1"
+        return self.log_folder / self.cell.algo / f"{self.env_name}_1"
 
     @property
     def key(self) -> str:
@@ -250,7 +257,7 @@ def run_task(study: Study, task: Task, max_retries: int = MAX_RETRIES) -> str:
                 returncode = _wait_with_heartbeat(process, task.marker("running"), resumed_from)
             finally:  # also when this runner is killed (Slurm's SIGTERM before a requeue): leave no marker
                 task.marker("running").unlink(missing_ok=True)
-        if returncode == 0 and (task.run_folder / f"{task.cell.env}.zip").is_file():
+        if returncode == 0 and (task.run_folder / f"{task.env_name}.zip").is_file():
             # the steps this process trained, in its seconds: a resumed run's rate is its last part's
             trained = {"seconds": time.time() - start, "steps": study.n_timesteps - resumed_from}
             task.marker("done").write_text(json.dumps({**trained, "resumed_from": resumed_from}))
