@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rl_zoo3.utils import EnvironmentName
+from huggingface_sb3 import EnvironmentName
 
 from sb3_marl.study.spec import Cell, Study, load_study
 
