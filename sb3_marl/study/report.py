@@ -201,8 +201,8 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], 
             lines.append(f"| {result['id']}: {relation} | {result['finding'] or ''} | {where} | {kind} | "
                          f"**{entry['verdict']}** | {numbers} | {iqm_x} | {iqm_y} | {normalised_finals(result, scores)} |")
     if len(study.seeds) < 5:
-        lines += ["", f"With {len(study.seeds)} seeds per cell the bootstrap intervals are crude (a resample of 2 seeds "
-                  "has few distinct values); read the verdicts as a preview."]
+        lines += ["", f"With {len(study.seeds)} seeds per cell the bootstrap intervals are crude (a resample of "
+                  f"{len(study.seeds)} seeds has few distinct values); read the verdicts as a preview."]
     disagree = [result["id"] for result in decided if result["scores_disagree"]]
     if disagree:
         lines += ["", f"The final and curve scores disagree on: {', '.join(disagree)}."]
