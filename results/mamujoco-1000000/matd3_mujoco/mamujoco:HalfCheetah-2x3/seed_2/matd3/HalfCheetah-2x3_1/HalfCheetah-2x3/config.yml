@@ -1,0 +1,39 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 1000
+  - - buffer_size
+    - 1000000
+  - - critic_learning_rate
+    - 0.001
+  - - env_kwargs
+    - agent_obsk: 0
+  - - epsilon
+    - 0.0
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.0005
+  - - learning_starts
+    - 10000
+  - - n_steps
+    - 10
+  - - n_timesteps
+    - 1000000.0
+  - - noise_rate
+    - 0.1
+  - - policy
+    - MlpPolicy
+  - - policy_delay
+    - 2
+  - - policy_kwargs
+    - dict(net_arch=[256, 256])
+  - - target_noise_clip
+    - 0.5
+  - - target_policy_noise
+    - 0.2
+  - - tau
+    - 0.005
+  - - train_freq
+    - 10
