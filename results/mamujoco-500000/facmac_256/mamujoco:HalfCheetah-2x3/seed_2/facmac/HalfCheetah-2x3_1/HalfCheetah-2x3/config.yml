@@ -1,0 +1,36 @@
+!!python/object/apply:collections.OrderedDict
+- - - action_reg_coef
+    - 0.001
+  - - batch_size
+    - 100
+  - - buffer_size
+    - 1000000
+  - - critic_learning_rate
+    - 0.001
+  - - env_kwargs
+    - agent_obsk: 0
+  - - epsilon
+    - 0.0
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 10000
+  - - max_grad_norm
+    - 0.5
+  - - n_timesteps
+    - 1000000.0
+  - - noise_rate
+    - 0.1
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[256, 256], mixer='monotonic', mixing_embed_dim=64, hypernet_dim=64,
+      optimizer_kwargs=dict(eps=0.01))
+  - - tau
+    - 0.001
+  - - train_freq
+    - 1
