@@ -106,6 +106,7 @@ def test_normalisation_by_hand():
     text = markdown(study, [], {}, scores, env_refs)
     assert "| spread-3a | 200 | -500.0 ± 1.0 | -600.0 ± 1.0 | -100.0 ± 1.0 |" in text
     assert text.count("| 0.50 | 0.50 |") == 1 and "| -0.50 | -0.50 |" in text
+    assert "| claim |" not in text and "this report has no verdict" in text  # no claim decided: no empty table
     raw = marl_eval_json(curves, env_refs)["sb3_marl_references"]["spread-3a"]
     assert raw["scripted"] == {"seed_7": {"step_0": {"step_count": 0, "return": [-100.0]}}}
 

@@ -180,7 +180,7 @@ def test_tiny_study_with_a_killed_worker_finishes_and_reports(tmp_path: Path):
     claim = verdicts["claims"][0]
     assert claim["final"]["verdict"] in ("confirmed", "refuted", "inconclusive") and claim["final"]["seeds"] == [2, 2]
     report = paths["report"].read_text()
-    assert "300 env steps per run" in report and "| c1: maddpg > iddpg |" in report
+    assert "300 env steps per run" in report and "| c1: maddpg > iddpg |" in report and "no verdict" not in report
     # each cell's scores: the IQM and mean over its seeds, as the final scores of its runs give them
     row = verdicts["scores"][0]
     finals = [load_curve(task.run_folder).final(300) for task in tasks(study, folder) if task.cell.label == row["label"]]

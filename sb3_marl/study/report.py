@@ -178,12 +178,16 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], 
     for row in scores:
         per_seed = [", ".join(f"{value:.1f}" for value in row[kind]["per_seed"]) for kind in SCORES]
         lines.append(f"| {row['label']} | {row['env']} | {', '.join(map(str, row['seeds']))} | {' | '.join(per_seed)} |")
-    lines += [
-        "",
-        "| claim | finding | on | score | verdict | P(X>Y) or slope [95% CI] | IQM X [CI] | IQM Y [CI] "
-        "| normalised final X / Y |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+    if decided:
+        lines += [
+            "",
+            "| claim | finding | on | score | verdict | P(X>Y) or slope [95% CI] | IQM X [CI] | IQM Y [CI] "
+            "| normalised final X / Y |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+    else:
+        # a report on some cells (--cells) keeps only the claims those cells decide: say so, not an empty table
+        lines += ["", "No claim of the study has both its cells among these, so this report has no verdict."]
     for result in decided:
         relation = f"{result['x']} {result['direction']} {result['y']}"
         where = ", ".join(result["envs"]) if result["type"] == "compare" else "trend along " + " → ".join(result["envs"])
@@ -201,8 +205,9 @@ def markdown(study: Study, decided: list[dict[str, Any]], runs: dict[str, str], 
             lines.append(f"| {result['id']}: {relation} | {result['finding'] or ''} | {where} | {kind} | "
                          f"**{entry['verdict']}** | {numbers} | {iqm_x} | {iqm_y} | {normalised_finals(result, scores)} |")
     if len(study.seeds) < 5:
+        preview = "verdicts" if decided else "intervals"
         lines += ["", f"With {len(study.seeds)} seeds per cell the bootstrap intervals are crude (a resample of "
-                  f"{len(study.seeds)} seeds has few distinct values); read the verdicts as a preview."]
+                  f"{len(study.seeds)} seeds has few distinct values); read the {preview} as a preview."]
     disagree = [result["id"] for result in decided if result["scores_disagree"]]
     if disagree:
         lines += ["", f"The final and curve scores disagree on: {', '.join(disagree)}."]
